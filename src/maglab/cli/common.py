@@ -1,0 +1,65 @@
+"""Helpers shared by the CLI command modules: output, JSON encoding, atomic file writing."""
+
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def to_jsonable(value):
+    """Convert numpy scalars/arrays, complex numbers and non-finite floats to plain JSON values.
+
+    Complex numbers become ``{"re": .., "im": ..}``; NaN and infinities become ``None``.
+    """
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [to_jsonable(v) for v in value.tolist()]
+    if isinstance(value, (complex, np.complexfloating)):
+        return {"re": to_jsonable(float(value.real)), "im": to_jsonable(float(value.imag))}
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def dumps(value):
+    """JSON text of ``value`` (see :func:`to_jsonable`), indented for people."""
+    return json.dumps(to_jsonable(value), indent=2, allow_nan=False)
+
+
+def emit(args, result, render_text):
+    """Print ``result`` as JSON when ``--json`` was given, else the text ``render_text(result)``."""
+    if getattr(args, "json", False):
+        sys.stdout.write(dumps(result) + "\n")
+    else:
+        sys.stdout.write(render_text(result).rstrip("\n") + "\n")
+
+
+def add_json_flag(parser):
+    """Add the ``--json`` flag every command has."""
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+
+
+def write_text_atomic(path, text):
+    """Write ``text`` to ``path`` through a temporary file in the same folder, so nothing is half-written."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

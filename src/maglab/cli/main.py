@@ -1,0 +1,49 @@
+"""Entry point of the ``maglab`` command: builds the parser from the command modules and maps errors to exit codes."""
+
+import argparse
+import sys
+
+from maglab import __version__
+from maglab.cli import linearize_cmd, rig_cmd
+from maglab.errors import MaglabError
+
+# Each module exposes register(subparsers); its parsers set a `handler(args) -> int | None` default.
+COMMAND_MODULES = [rig_cmd, linearize_cmd]
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr and exit status 2."""
+
+    def error(self, message):
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def build_parser():
+    """The full ``maglab`` argument parser."""
+    parser = _Parser(prog="maglab", description=__doc__.split(":")[0])
+    parser.add_argument("--version", action="version", version=f"maglab {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for module in COMMAND_MODULES:
+        module.register(subparsers)
+    return parser
+
+
+def main(argv=None):
+    """Run ``maglab`` with ``argv`` (default: sys.argv); return the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    handler = getattr(args, "handler", None)
+    if handler is None:
+        parser.print_help()
+        return 2
+    try:
+        status = handler(args)
+    except MaglabError as error:
+        sys.stderr.write(f"maglab: error: {error}\n")
+        return 2
+    return 0 if status is None else status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
