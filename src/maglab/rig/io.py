@@ -1,0 +1,45 @@
+"""Loading rig files: bundled rigs by name, or a user's TOML file by path."""
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+from maglab.errors import RigError
+from maglab.rig.schema import rig_from_dict
+
+DEFAULT_RIG = "mcgill-2015"
+_DATA = resources.files("maglab.rig") / "data"
+
+
+def bundled_rig_names():
+    """Names of the rigs shipped with maglab (sorted)."""
+    return sorted(p.name[: -len(".toml")] for p in _DATA.iterdir() if p.name.endswith(".toml"))
+
+
+def bundled_data_path(filename):
+    """Path of a data file shipped with maglab's rigs (e.g. ``mudry_force_field.csv``)."""
+    return Path(str(_DATA / filename))
+
+
+def read_rig_dict(name_or_path):
+    """The parsed TOML dict of a bundled rig name or a rig-file path."""
+    text_source = str(name_or_path)
+    if text_source in bundled_rig_names():
+        path = _DATA / f"{text_source}.toml"
+    else:
+        path = Path(text_source)
+        if not path.is_file():
+            names = ", ".join(bundled_rig_names())
+            raise RigError(f"No rig named '{text_source}': not a bundled rig ({names}) nor a file.")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as error:
+        raise RigError(f"The rig file '{text_source}' is not valid TOML: {error}.") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise RigError(f"The rig file '{text_source}' cannot be read: {error}.") from None
+
+
+def load_rig(name_or_path=DEFAULT_RIG):
+    """Load and validate a rig: a bundled name (``mcgill-2015``, ``heig-vd-2008``) or a path to a TOML file."""
+    default_name = Path(str(name_or_path)).stem
+    return rig_from_dict(read_rig_dict(name_or_path), default_name=default_name)

@@ -1,0 +1,182 @@
+"""Magnet force laws: force F(i, z) >= 0 (upward attraction, N) and coil inductance L(z) (H), behind one interface.
+
+``z`` is the gap (m) between the magnet face and the ball, growing downward; ``i`` the coil current (A).
+Every law offers ``force_N``, ``dforce_di``, ``dforce_dz``, ``inductance_H``, ``dinductance_dz``,
+``d2inductance_dz2``, ``current_for_force`` and ``motional_emf`` (True when the force derives from L(z) by
+energy, so the coil sees the back-EMF ``i dL/dz dz/dt``). Functions accept floats or NumPy arrays.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def mudry_to_thesis(L0_H, gamma, a_m):
+    """Mudry's (L0, gamma, a) to the thesis' (L0, k1, k2): k1 = a L0 / gamma (H m), k2 = a (m)."""
+    return L0_H, a_m * L0_H / gamma, a_m
+
+
+def thesis_to_mudry(L0_H, k1_H_m, k2_m):
+    """The thesis' (L0, k1, k2) to Mudry's (L0, gamma, a): a = k2, gamma = k2 L0 / k1."""
+    return L0_H, k2_m * L0_H / k1_H_m, k2_m
+
+
+@dataclass(frozen=True)
+class ReluctanceLaw:
+    """Reluctance model (Mudry eq. 8/16, thesis 3.11/3.23): L = L0 + k1/(k2+z), F = k1 i^2 / (2 (k2+z)^2)."""
+
+    L0_H: float
+    k1_H_m: float
+    k2_m: float
+    name = "reluctance"
+    motional_emf = True
+
+    @property
+    def gamma(self):
+        """Mudry's reluctance ratio gamma = L0/Delta L_max (dimensionless)."""
+        return thesis_to_mudry(self.L0_H, self.k1_H_m, self.k2_m)[1]
+
+    @property
+    def a_m(self):
+        """Mudry's characteristic distance a = k2 (m)."""
+        return self.k2_m
+
+    @property
+    def delta_L_max_H(self):
+        """Inductance added by the ball at z = 0: L(0) - L0 = k1/k2 (H)."""
+        return self.k1_H_m / self.k2_m
+
+    def force_N(self, i, z):
+        return self.k1_H_m * i**2 / (2.0 * (self.k2_m + z) ** 2)
+
+    def dforce_di(self, i, z):
+        return self.k1_H_m * i / (self.k2_m + z) ** 2
+
+    def dforce_dz(self, i, z):
+        return -self.k1_H_m * i**2 / (self.k2_m + z) ** 3
+
+    def inductance_H(self, z):
+        return self.L0_H + self.k1_H_m / (self.k2_m + z)
+
+    def dinductance_dz(self, z):
+        return -self.k1_H_m / (self.k2_m + z) ** 2
+
+    def d2inductance_dz2(self, z):
+        return 2.0 * self.k1_H_m / (self.k2_m + z) ** 3
+
+    def current_for_force(self, force_N, z):
+        return (self.k2_m + z) * np.sqrt(2.0 * force_N / self.k1_H_m)
+
+
+@dataclass(frozen=True)
+class ConstantInductanceLaw:
+    """Quanser/Humusoft style: constant coil inductance L, F = k i^2 / (z + z_offset)^2, no motional EMF."""
+
+    L_H: float
+    k_N_m2_per_A2: float
+    z_offset_m: float
+    name = "constant_inductance"
+    motional_emf = False
+
+    def force_N(self, i, z):
+        return self.k_N_m2_per_A2 * i**2 / (z + self.z_offset_m) ** 2
+
+    def dforce_di(self, i, z):
+        return 2.0 * self.k_N_m2_per_A2 * i / (z + self.z_offset_m) ** 2
+
+    def dforce_dz(self, i, z):
+        return -2.0 * self.k_N_m2_per_A2 * i**2 / (z + self.z_offset_m) ** 3
+
+    def inductance_H(self, z):
+        return self.L_H + 0.0 * z
+
+    def dinductance_dz(self, z):
+        return 0.0 * z
+
+    def d2inductance_dz2(self, z):
+        return 0.0 * z
+
+    def current_for_force(self, force_N, z):
+        return (z + self.z_offset_m) * np.sqrt(force_N / self.k_N_m2_per_A2)
+
+
+@dataclass(frozen=True)
+class ExponentialLaw:
+    """INTECO style: F = i^2 (P1/P2) exp(-z/P2); coil L(z) = L_face exp(-z/L_decay), so tau(z) = L(z)/R.
+
+    The force is not derived from L(z), so no motional EMF is modelled (as in INTECO's model).
+    """
+
+    p1_N_m_per_A2: float
+    p2_m: float
+    L_face_H: float
+    L_decay_m: float
+    name = "exponential"
+    motional_emf = False
+
+    def force_N(self, i, z):
+        return i**2 * (self.p1_N_m_per_A2 / self.p2_m) * np.exp(-z / self.p2_m)
+
+    def dforce_di(self, i, z):
+        return 2.0 * i * (self.p1_N_m_per_A2 / self.p2_m) * np.exp(-z / self.p2_m)
+
+    def dforce_dz(self, i, z):
+        return -self.force_N(i, z) / self.p2_m
+
+    def inductance_H(self, z):
+        return self.L_face_H * np.exp(-z / self.L_decay_m)
+
+    def dinductance_dz(self, z):
+        return -self.inductance_H(z) / self.L_decay_m
+
+    def d2inductance_dz2(self, z):
+        return self.inductance_H(z) / self.L_decay_m**2
+
+    def current_for_force(self, force_N, z):
+        return np.sqrt(force_N * self.p2_m / self.p1_N_m_per_A2 * np.exp(z / self.p2_m))
+
+
+@dataclass(frozen=True)
+class FittedLaw:
+    """Thesis annex II fit: F = i^2 / (b0 + b1 z + b2 z^2 + b3 z^3); constant coil inductance L, no motional EMF.
+
+    Units: b0 in A^2/N, b1 in A^2/(N m), b2 in A^2/(N m^2), b3 in A^2/(N m^3).
+    """
+
+    L_H: float
+    b0_A2_per_N: float
+    b1_A2_per_N_m: float
+    b2_A2_per_N_m2: float
+    b3_A2_per_N_m3: float
+    name = "fitted"
+    motional_emf = False
+
+    def _denominator(self, z):
+        return self.b0_A2_per_N + z * (self.b1_A2_per_N_m + z * (self.b2_A2_per_N_m2 + z * self.b3_A2_per_N_m3))
+
+    def _ddenominator(self, z):
+        return self.b1_A2_per_N_m + z * (2.0 * self.b2_A2_per_N_m2 + 3.0 * z * self.b3_A2_per_N_m3)
+
+    def force_N(self, i, z):
+        return i**2 / self._denominator(z)
+
+    def dforce_di(self, i, z):
+        return 2.0 * i / self._denominator(z)
+
+    def dforce_dz(self, i, z):
+        return -(i**2) * self._ddenominator(z) / self._denominator(z) ** 2
+
+    def inductance_H(self, z):
+        return self.L_H + 0.0 * z
+
+    def dinductance_dz(self, z):
+        return 0.0 * z
+
+    def d2inductance_dz2(self, z):
+        return 0.0 * z
+
+    def current_for_force(self, force_N, z):
+        return np.sqrt(force_N * self._denominator(z))
+
+
+FORCE_LAWS = {law.name: law for law in (ReluctanceLaw, ConstantInductanceLaw, ExponentialLaw, FittedLaw)}

@@ -1,0 +1,78 @@
+"""Rig description: the frozen values a rig file holds, in SI units."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class VoltageDriver:
+    """Power amplifier driving the coil voltage: U = clip(gain * u + offset, output_min, output_max) (V)."""
+
+    gain_V_per_V: float
+    offset_V: float
+    output_min_V: float
+    output_max_V: float
+    mode = "voltage"
+
+    def output(self, u_V):
+        """Coil voltage (V) for driver input ``u_V`` (V), with the output limits."""
+        return np.clip(self.gain_V_per_V * u_V + self.offset_V, self.output_min_V, self.output_max_V)
+
+    def input_for(self, coil_voltage_V):
+        """Driver input (V) that gives ``coil_voltage_V`` (V) without saturation."""
+        return (coil_voltage_V - self.offset_V) / self.gain_V_per_V
+
+    @property
+    def gain(self):
+        """Small-signal gain (V/V)."""
+        return self.gain_V_per_V
+
+
+@dataclass(frozen=True)
+class CurrentDriver:
+    """Current amplifier: I_cmd = clip(gain * u + offset, output_min, output_max) (A), tracked with a first-order
+    lag of bandwidth ``bandwidth_Hz`` (the coil's own dynamics are hidden by the amplifier's current loop)."""
+
+    gain_A_per_V: float
+    offset_A: float
+    output_min_A: float
+    output_max_A: float
+    bandwidth_Hz: float
+    mode = "current"
+
+    def output(self, u_V):
+        """Commanded coil current (A) for driver input ``u_V`` (V), with the output limits."""
+        return np.clip(self.gain_A_per_V * u_V + self.offset_A, self.output_min_A, self.output_max_A)
+
+    def input_for(self, current_A):
+        """Driver input (V) that commands ``current_A`` (A) without saturation."""
+        return (current_A - self.offset_A) / self.gain_A_per_V
+
+    @property
+    def gain(self):
+        """Small-signal gain (A/V)."""
+        return self.gain_A_per_V
+
+
+@dataclass(frozen=True)
+class Rig:
+    """A maglev rig. ``z`` is the gap below the magnet face (m, grows downward); the support is at ``z_max_m``."""
+
+    name: str
+    description: str
+    mass_kg: float
+    gravity_m_per_s2: float
+    magnet: object
+    coil_resistance_ohm: float
+    driver: object
+    z_max_m: float
+    z0_m: float
+    sample_period_s: float
+    sensor: object = None
+    sources: dict = field(default_factory=dict)
+
+    @property
+    def weight_N(self):
+        """Weight of the ball m g (N)."""
+        return self.mass_kg * self.gravity_m_per_s2
