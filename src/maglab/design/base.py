@@ -1,0 +1,153 @@
+"""The `Design` result shared by every designer, and the checks every designer applies to its output.
+
+Convention: unity NEGATIVE feedback on the loop ``J = C P`` (``T = J/(1+J)``). The maglev plant has a negative
+DC gain, so maglab's controllers carry the minus sign (Mudry's positive-feedback PD ``Gc`` becomes ``C = -Gc``).
+"""
+
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from maglab.errors import DesignError
+from maglab.validate import check_real
+
+OWNER = "the design"
+
+
+def polys(sys):
+    """(numerator, denominator) coefficient arrays of a SISO TransferFunction, leading zeros removed."""
+    num, den = (np.trim_zeros(np.atleast_1d(np.asarray(p, float)), "f") for p in (sys.num[0][0], sys.den[0][0]))
+    return (num if num.size else np.array([0.0])), den
+
+
+def as_tf(sys, name="plant"):
+    """``sys`` as a SISO continuous-time python-control TransferFunction, or raise DesignError naming ``name``."""
+    if isinstance(sys, (int, float)) and not isinstance(sys, bool):
+        sys = control.tf([float(sys)], [1.0])
+    if isinstance(sys, control.StateSpace):
+        sys = control.ss2tf(sys)
+    if not isinstance(sys, control.TransferFunction):
+        raise DesignError(f"The '{name}' must be a python-control TransferFunction or StateSpace. Got {type(sys).__name__} instead.")
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise DesignError(f"The '{name}' must be SISO. Got {sys.noutputs} outputs and {sys.ninputs} inputs instead.")
+    if sys.dt not in (0, None):
+        raise DesignError(f"The '{name}' must be continuous-time. Got dt={sys.dt!r} instead.")
+    num, den = polys(sys)
+    num, den = np.atleast_1d(num), np.atleast_1d(den)
+    if not np.all(np.isfinite(num)) or not np.all(np.isfinite(den)):
+        raise DesignError(f"The '{name}' has non-finite coefficients: num={num.tolist()}, den={den.tolist()}.")
+    if den.size == 0 or not np.any(den):
+        raise DesignError(f"The '{name}' has a zero denominator.")
+    if num.size == 0 or not np.any(num):
+        raise DesignError(f"The '{name}' is identically zero; nothing can be designed for it.")
+    return control.tf(num, den)
+
+
+def relative_degree(sys):
+    """Degree of the denominator minus degree of the numerator of a SISO TransferFunction."""
+    num, den = polys(sys)
+    return (den.size - 1) - (num.size - 1)
+
+
+def zpk_data(sys):
+    """(zeros, poles, high-frequency gain) of a SISO TransferFunction: ``sys = gain prod(s-z)/prod(s-p)``."""
+    num, den = polys(sys)
+    return np.roots(num), np.roots(den), float(num[0] / den[0])
+
+
+def tf_from_zpk(zeros, poles, gain):
+    """A real TransferFunction ``gain prod(s-z)/prod(s-p)`` (conjugate pairs must be complete)."""
+    num = np.real_if_close(np.poly(zeros) if len(zeros) else np.array([1.0]), tol=1e6).real * gain
+    den = np.real_if_close(np.poly(poles) if len(poles) else np.array([1.0]), tol=1e6).real
+    return control.tf(num, den)
+
+
+def closed_loop_poles(plant, controller):
+    """Poles of the unity negative-feedback loop of ``controller * plant`` (eigenvalues of a state-space model;
+    roots of the characteristic polynomial when the controller alone is improper)."""
+    if relative_degree(controller) < 0:
+        (nc, dc), (npl, dp) = (polys(x) for x in (controller, plant))
+        return np.roots(np.polyadd(np.polymul(dc, dp), np.polymul(nc, npl)))
+    loop = control.ss(controller) * control.ss(plant)
+    closed = control.feedback(loop, 1)
+    return np.linalg.eigvals(closed.A) if closed.nstates else np.array([])
+
+
+def check_finite_params(params, owner):
+    """Every float in ``params`` must be finite: raise DesignError naming the first that is not."""
+    for name, value in params.items():
+        if value is None or isinstance(value, (list, tuple, dict, str)):
+            continue
+        check_real(value, name, owner, DesignError)
+
+
+def ensure_proper(controller, name):
+    """Raise DesignError if ``controller`` is improper (more zeros than poles)."""
+    degree = relative_degree(controller)
+    if degree < 0:
+        raise DesignError(f"The {name} controller is improper (relative degree {degree}); it cannot be realized.")
+
+
+def ensure_stable(plant, controller, name):
+    """Raise DesignError if the unity negative-feedback loop is unstable, naming the worst closed-loop pole."""
+    poles = closed_loop_poles(plant, controller)
+    if poles.size and np.max(poles.real) >= 0:
+        worst = poles[np.argmax(poles.real)]
+        raise DesignError(f"The {name} design gives an unstable closed loop: pole at s = {complex(worst):.4g}.")
+    return poles
+
+
+def tf_to_dict(sys):
+    """Plain-data view of a SISO TransferFunction: coefficients (descending powers), zeros, poles, gain."""
+    num, den = polys(sys)
+    zeros, poles, gain = zpk_data(sys)
+    return {"num": num.tolist(), "den": den.tolist(), "zeros": list(zeros), "poles": list(poles),
+            "high_frequency_gain": gain, "dc_gain": float(np.real(control.dcgain(sys)))}
+
+
+@dataclass(frozen=True)
+class Design:
+    """A controller with the plant and specification it was designed for, and the loop analysis it achieves.
+
+    ``parameters`` holds the designer's own numbers (gains, corner frequencies in rad/s, time constants in s);
+    ``analysis`` is the :class:`maglab.lti.LoopAnalysis` of ``Loop(plant, controller, prefilter)``.
+    """
+
+    name: str
+    controller: control.TransferFunction
+    plant: control.TransferFunction
+    spec: dict
+    parameters: dict
+    analysis: object
+    prefilter: control.TransferFunction | None = None
+    notes: tuple = field(default=())
+
+    def to_dict(self):
+        """Plain-data view (the ``maglab design --json`` contract)."""
+        return {"name": self.name, "spec": dict(self.spec), "parameters": dict(self.parameters),
+                "controller": tf_to_dict(self.controller), "plant": tf_to_dict(self.plant),
+                "prefilter": None if self.prefilter is None else tf_to_dict(self.prefilter),
+                "analysis": None if self.analysis is None else self.analysis.to_dict(),
+                "notes": list(self.notes)}
+
+
+def analyze_loop(plant, controller, prefilter=None):
+    """The :class:`maglab.lti.LoopAnalysis` of the unity negative-feedback loop (prefilter on the reference)."""
+    from maglab import lti  # design sits above lti; imported here to keep `maglab.design` importable on its own
+
+    return lti.analyze(lti.Loop(plant=plant, controller=controller, prefilter=prefilter))
+
+
+def make_design(name, plant, controller, spec, parameters, prefilter=None, notes=(), analyze=True,
+                require_proper=True):
+    """Check ``controller`` (proper, closed loop stable) and wrap it in a :class:`Design` with its analysis.
+
+    ``analyze=False`` skips the loop analysis (for searches that evaluate many candidates in batch).
+    """
+    if require_proper:
+        ensure_proper(controller, name)
+    ensure_stable(plant, controller, name)
+    analysis = analyze_loop(plant, controller, prefilter) if analyze else None
+    return Design(name=name, controller=controller, plant=plant, spec=dict(spec), parameters=dict(parameters),
+                  analysis=analysis, prefilter=prefilter, notes=tuple(notes))
