@@ -1,0 +1,7 @@
+"""``python -m maglab``: the same as the ``maglab`` command."""
+
+import sys
+
+from maglab.cli.main import main
+
+sys.exit(main())
