@@ -1,0 +1,213 @@
+"""Unit-step metrics of a closed loop, computed from the exact (modal or matrix-exponential) step response.
+
+Definitions (docs/architecture.md, "Metric definitions"): ``final_value = T(0)``; settling time: the last time
+``|y - y_final|`` exceeds ``band * |y_final|``; rise time: first 10 % to first 90 % of ``y_final``; overshoot
+``100 (y_peak - y_final)/|y_final|`` (0 if never exceeded); peak time: time of the largest ``y sign(y_final)``;
+steady-state error ``1 - y_final``. Band crossings are refined with Brent's method, not read off a grid.
+"""
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from maglab.errors import AnalysisError
+from maglab.lti.norms import _on_axis
+from maglab.lti.zpk import as_zpk, to_ss_arrays
+from maglab.validate import check_real
+
+# The neglected tail of every mode beyond the horizon stays below this fraction of the settling band.
+TAIL_FRACTION = 1e-4
+POINTS_PER_TIME_CONSTANT = 40
+MAX_POINTS_PER_MODE = 20000
+MAX_EIGENVECTOR_CONDITION = 1e6
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Unit-step metrics. When ``stable`` is False (or the final value is 0) the numbers are None and
+    ``note`` says why."""
+
+    stable: bool
+    settling_band: float
+    final_value: float | None = None
+    steady_state_error: float | None = None
+    overshoot_pct: float | None = None
+    undershoot_pct: float | None = None
+    settling_time_s: float | None = None
+    rise_time_s: float | None = None
+    peak_time_s: float | None = None
+    peak_value: float | None = None
+    horizon_s: float | None = None
+    note: str | None = None
+
+    def to_dict(self):
+        return asdict(self)
+
+
+class _StepResponse:
+    """y(t) of the unit step response of a stable (A, B, C, D), modal when well conditioned."""
+
+    def __init__(self, A, B, C, D):
+        self.A, self.B, self.C, self.D = A, B, C, D
+        self.x_gap = np.linalg.solve(A, B)[:, 0]  # x(t) - x_ss = e^{At} A^{-1} B
+        self.final = float(D[0, 0] - (C @ self.x_gap)[0])
+        lam, V = np.linalg.eig(A)
+        self.lam = lam
+        self.modal = np.linalg.cond(V) < MAX_EIGENVECTOR_CONDITION
+        if self.modal:
+            self.coef = (C @ V)[0] * np.linalg.solve(V, self.x_gap.astype(complex))
+            self.amplitude = np.abs(self.coef)
+        else:
+            bound = np.linalg.norm(C) * np.linalg.norm(self.x_gap) * np.linalg.cond(V if np.all(np.isfinite(V))
+                                                                                 else np.eye(len(lam)))
+            self.amplitude = np.full(len(lam), bound)
+
+    def deviation(self, t):
+        """y(t) - y_final at the times ``t`` (array)."""
+        t = np.asarray(t, dtype=float)
+        if self.modal:
+            return np.real(np.exp(np.outer(t, self.lam)) @ self.coef)
+        return np.array([(self.C @ scipy.linalg.expm(self.A * ti) @ self.x_gap)[0] for ti in t])
+
+    def horizon_and_grid(self, band):
+        """Time grid resolving every mode over its lifetime, and its end (the horizon)."""
+        tol = TAIL_FRACTION * band * abs(self.final) if self.final != 0 else 1e-12
+        pieces = [np.array([0.0])]
+        horizon = 0.0
+        multiplicity = 1 if self.modal else len(self.lam)
+        for lam, amp in zip(self.lam, self.amplitude):
+            sigma = -lam.real
+            life = (np.log(max(amp, tol) / tol) + 3.0 * multiplicity) / sigma
+            step = 1.0 / sigma
+            if lam.imag != 0:
+                step = min(step, 2 * np.pi / abs(lam.imag))
+            step /= POINTS_PER_TIME_CONSTANT
+            count = int(min(np.ceil(life / step), MAX_POINTS_PER_MODE)) + 1
+            pieces.append(np.linspace(0.0, life, count))
+            horizon = max(horizon, life)
+        return horizon, np.unique(np.concatenate(pieces))
+
+    def deviation_on_grid(self, t):
+        if self.modal:
+            return self.deviation(t)
+        return self._propagate(t)
+
+    def _propagate(self, t):
+        """Deviation on a uniform grid without an eigenbasis: exact transition matrix, applied by blocks."""
+        dt = t[1] - t[0] if len(t) > 1 else 0.0
+        phi = scipy.linalg.expm(self.A * dt)
+        block = 256
+        states = np.empty((len(self.x_gap), block))
+        x = self.x_gap.copy()
+        for k in range(block):
+            states[:, k] = x
+            x = phi @ x
+        jump = np.linalg.matrix_power(phi, block)
+        chunks = [states]
+        while block * len(chunks) < len(t):
+            chunks.append(jump @ chunks[-1])
+        return (self.C @ np.hstack(chunks))[0, :len(t)]
+
+
+def _uniformize(t, horizon):
+    """For the non-modal path: the grid spacing made piecewise uniform so transition matrices are reused."""
+    steps = np.diff(t)
+    step = max(np.min(steps[steps > 0]), horizon / 200000) if len(steps) else horizon
+    return np.linspace(0.0, horizon, int(np.ceil(horizon / step)) + 1)
+
+
+def step_metrics(sys, band=0.02):
+    """Unit-step metrics of the closed-loop system ``sys`` (TransferFunction, StateSpace or internal Zpk).
+
+    ``band`` is the settling band as a fraction of |y_final| (0.02 as MATLAB's stepinfo, 0.05 as the thesis).
+    """
+    band = check_real(band, "band", "step_metrics", AnalysisError, minimum=0.0, maximum=1.0,
+                      strict_min=True, strict_max=True)
+    zpk_ = as_zpk(sys)
+    if not zpk_.is_proper:
+        raise AnalysisError("The step response of an improper system (more zeros than poles) contains impulses; "
+                            "give a proper closed loop.")
+    poles = zpk_.poles
+    if np.any(_on_axis(poles)):
+        return StepMetrics(False, band, note=f"pole on the imaginary axis at {poles[_on_axis(poles)][0]:.6g}: "
+                                             "the step response does not converge")
+    if np.any(poles.real > 0):
+        worst = poles[np.argmax(poles.real)]
+        return StepMetrics(False, band, note=f"unstable: pole at {worst:.6g}")
+    if zpk_.gain == 0 or len(poles) == 0:
+        return _static_metrics(zpk_.gain, band)
+    A, B, C, D = to_ss_arrays(zpk_)
+    response = _StepResponse(A, B, C, D)
+    final = response.final
+    scale = max(abs(final), float(np.max(response.amplitude)))
+    if abs(final) <= 1e-12 * scale:
+        return StepMetrics(True, band, final_value=0.0, steady_state_error=1.0,
+                           note="final value 0: relative step metrics are undefined")
+    horizon, t = response.horizon_and_grid(band)
+    if not response.modal:
+        t = _uniformize(t, horizon)
+    dev = response.deviation_on_grid(t)
+    return _metrics_from_samples(response, t, dev, final, band, horizon)
+
+
+def _static_metrics(gain, band):
+    if gain == 0:
+        return StepMetrics(True, band, final_value=0.0, steady_state_error=1.0,
+                           note="final value 0: relative step metrics are undefined")
+    return StepMetrics(True, band, final_value=float(gain), steady_state_error=1.0 - gain, overshoot_pct=0.0,
+                       undershoot_pct=0.0, settling_time_s=0.0, rise_time_s=0.0, peak_time_s=None,
+                       peak_value=float(gain), horizon_s=0.0, note="static gain")
+
+
+def _refine(func, a, b):
+    return scipy.optimize.brentq(func, a, b, xtol=1e-15 * max(b, 1e-300), rtol=4 * np.finfo(float).eps,
+                                 maxiter=300)
+
+
+def _metrics_from_samples(response, t, dev, final, band, horizon):
+    sign = np.sign(final)
+    mag = abs(final)
+
+    def dev_at(x):
+        return float(response.deviation(np.array([x]))[0])
+
+    # Settling: last time |y - y_final| exceeds band |y_final|.
+    excess = np.abs(dev) - band * mag
+    above = np.nonzero(excess > 0)[0]
+    if len(above) == 0:
+        settling = 0.0
+    else:
+        k = above[-1]
+        if k == len(t) - 1:
+            raise AnalysisError("The step response did not settle within the computed horizon "
+                                f"({horizon:.6g} s); the closed loop is too close to instability.")
+        settling = _refine(lambda x: abs(dev_at(x)) - band * mag, t[k], t[k + 1])
+
+    # Rise time: first crossing of 10 % to first crossing of 90 % of y_final.
+    level = sign * (dev + final)  # y sign(y_final)
+
+    def first_crossing(fraction):
+        k = int(np.argmax(level >= fraction * mag))
+        if k == 0:
+            return 0.0
+        return _refine(lambda x: sign * (dev_at(x) + final) - fraction * mag, t[k - 1], t[k])
+
+    rise = first_crossing(0.9) - first_crossing(0.1)
+
+    # Peak: largest y sign(y_final), refined between the grid neighbours.
+    k = int(np.argmax(level))
+    peak_value, peak_time = float(level[k]), float(t[k])
+    if 0 < k < len(t) - 1:
+        res = scipy.optimize.minimize_scalar(lambda x: -sign * (dev_at(x) + final), bounds=(t[k - 1], t[k + 1]),
+                                             method="bounded", options={"xatol": 1e-14 * t[k + 1]})
+        if -res.fun > peak_value:
+            peak_value, peak_time = float(-res.fun), float(res.x)
+    overshoot = 100.0 * (peak_value - mag) / mag
+    if overshoot <= 1e-9:
+        overshoot, peak_time, peak_value = 0.0, None, mag
+    undershoot = max(0.0, -100.0 * float(np.min(level)) / mag)
+    return StepMetrics(True, band, final_value=final, steady_state_error=1.0 - final, overshoot_pct=overshoot,
+                       undershoot_pct=undershoot, settling_time_s=settling, rise_time_s=rise, peak_time_s=peak_time,
+                       peak_value=sign * peak_value, horizon_s=horizon)
