@@ -1,0 +1,201 @@
+"""The compiled sampled-data loop of the fast twin (numba, ``cache=True``).
+
+Continuous state ``x = (z_m, v_m_per_s, i_A, u_filtered_V, y_sensor)``: the gap, its rate, the coil current, the
+driver input after the optional driver bandwidth, and the analog sensor output after its bandwidth (in the
+sensor's unit). Between samples the driver input is held (ZOH) and the state is integrated with a fixed-step RK4
+whose substep is chosen by the caller from the fastest time constant. At each sample the digital side
+(:func:`digital_step`) measures, runs the controller sections and the DAC. The force law is the generic
+``F = kF i^2 / (2 (k2 + z)^2)``, ``L(z) = L0 + kL / (k2 + z)`` (reluctance: kF = kL = k1; constant-inductance:
+kF = 2k, kL = 0), the motional EMF ``i v dL/dz`` switched by a flag.
+"""
+
+import numpy as np
+from numba import njit
+
+from maglab.sim.sensors import coaxial_centre_m, curve_gap_m, curve_output, quantize
+
+# Indices into the parameter vector (see maglab.sim.twin.kernel_parameters).
+P_MASS, P_G, P_KF, P_KL, P_K2, P_L0, P_R, P_EMF = 0, 1, 2, 3, 4, 5, 6, 7
+P_DGAIN, P_DOFF, P_DMIN, P_DMAX, P_DRV_WB, P_CURRENT_MODE, P_CUR_WB = 8, 9, 10, 11, 12, 13, 14
+P_SENS_WB, P_ZMAX, P_RIPPLE_A, P_RIPPLE_W, P_RIPPLE_PHI = 15, 16, 17, 18, 19
+N_PARAMS = 20
+# Indices into the digital-side vector.
+D_ADC_LO, D_ADC_HI, D_ADC_BITS, D_DAC_LO, D_DAC_HI, D_DAC_BITS, D_COAXIAL = 0, 1, 2, 3, 4, 5, 6
+D_COAX_D, D_BALL_D, D_U0, D_ANTI_WINDUP, D_GAIN = 7, 8, 9, 10, 11
+N_DIGITAL = 12
+# Columns of the per-sample record.
+(R_T, R_REF, R_Z, R_V, R_I, R_DRV_OUT, R_U_IN, R_SENSOR, R_ZMEAS, R_ERR, R_UCTRL, R_FDIST, R_MASS,
+ R_SAT_DRIVER, R_SAT_DAC, R_LIMITER, R_CONTACT) = range(17)
+N_RECORD = 17
+
+
+@njit(cache=True)
+def driver_output(x, u_held, t, p):
+    """Driver output at time ``t``: coil voltage (V) or commanded current (A), with ripple and limits.
+    Returns (output, saturated)."""
+    u_in = x[3] if p[P_DRV_WB] > 0.0 else u_held
+    raw = p[P_DGAIN] * u_in + p[P_DOFF] + p[P_RIPPLE_A] * np.sin(p[P_RIPPLE_W] * t + p[P_RIPPLE_PHI])
+    out = min(max(raw, p[P_DMIN]), p[P_DMAX])
+    return out, raw != out
+
+
+@njit(cache=True)
+def rhs(t, x, u_held, force_N, mass_kg, p, bp, slopes, intercepts, dx):
+    """State derivative into ``dx``; ``force_N`` is an external force along +z (down), ``mass_kg`` the moving mass.
+    At a stop (z <= 0 magnet face, z >= z_max support) an acceleration pushing into it is cancelled."""
+    z, v, i = x[0], x[1], x[2]
+    out, _ = driver_output(x, u_held, t, p)
+    d = p[P_K2] + z
+    if p[P_CURRENT_MODE] > 0.0:
+        di = p[P_CUR_WB] * (out - i)
+    else:
+        inductance = p[P_L0] + p[P_KL] / d
+        dl_dz = -p[P_KL] / (d * d)
+        di = (out - p[P_R] * i - p[P_EMF] * i * dl_dz * v) / inductance
+    force_up = p[P_KF] * i * i / (2.0 * d * d)
+    a = p[P_G] + (force_N - force_up) / mass_kg
+    if (z <= 0.0 and a < 0.0 and v <= 0.0) or (z >= p[P_ZMAX] and a > 0.0 and v >= 0.0):
+        a = 0.0
+    dx[0] = v
+    dx[1] = a
+    dx[2] = di
+    dx[3] = p[P_DRV_WB] * (u_held - x[3]) if p[P_DRV_WB] > 0.0 else 0.0
+    dx[4] = p[P_SENS_WB] * (curve_output(z, bp, slopes, intercepts) - x[4]) if p[P_SENS_WB] > 0.0 else 0.0
+
+
+@njit(cache=True)
+def apply_stops(x, z_max_m):
+    """Clamp the gap to [0, z_max] and stop the ball at the stop it hits (inelastic).
+    Returns -1 at the magnet face, +1 on the support, 0 in flight."""
+    if x[0] <= 0.0:
+        x[0] = 0.0
+        if x[1] < 0.0:
+            x[1] = 0.0
+        return -1
+    if x[0] >= z_max_m:
+        x[0] = z_max_m
+        if x[1] > 0.0:
+            x[1] = 0.0
+        return 1
+    return 0
+
+
+@njit(cache=True)
+def rk4_interval(t0, x, u_held, force_N, mass_kg, h, n_sub, p, bp, slopes, intercepts, work):
+    """Advance ``x`` in place by ``n_sub`` RK4 steps of ``h`` seconds from ``t0``; returns the last stop touched
+    (-1 magnet, +1 support, 0 none)."""
+    k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
+    n = x.size
+    contact = 0
+    t = t0
+    for _ in range(n_sub):
+        rhs(t, x, u_held, force_N, mass_kg, p, bp, slopes, intercepts, k1)
+        for j in range(n):
+            xt[j] = x[j] + 0.5 * h * k1[j]
+        rhs(t + 0.5 * h, xt, u_held, force_N, mass_kg, p, bp, slopes, intercepts, k2)
+        for j in range(n):
+            xt[j] = x[j] + 0.5 * h * k2[j]
+        rhs(t + 0.5 * h, xt, u_held, force_N, mass_kg, p, bp, slopes, intercepts, k3)
+        for j in range(n):
+            xt[j] = x[j] + h * k3[j]
+        rhs(t + h, xt, u_held, force_N, mass_kg, p, bp, slopes, intercepts, k4)
+        for j in range(n):
+            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        touched = apply_stops(x, p[P_ZMAX])
+        if touched != 0:
+            contact = touched
+        t += h
+    return contact
+
+
+@njit(cache=True)
+def sections_step(e, b, a, low, high, state, anti_windup):
+    """One sample of a cascade of DF-II-transposed sections with a limiter on each output.
+
+    ``b``, ``a``: (n, 3) coefficients (a[:, 0] = 1); ``state``: (n, 2), updated in place. With ``anti_windup``
+    the states are updated with the limited output, so a saturated section does not wind up.
+    Returns (output of the last section, True if any limiter was active)."""
+    x = e
+    limited = False
+    for k in range(b.shape[0]):
+        y = b[k, 0] * x + state[k, 0]
+        y_lim = min(max(y, low[k]), high[k])
+        if y_lim != y:
+            limited = True
+        y_state = y_lim if anti_windup else y
+        state[k, 0] = b[k, 1] * x - a[k, 1] * y_state + state[k, 1]
+        state[k, 1] = b[k, 2] * x - a[k, 2] * y_state
+        x = y_lim
+    return x, limited
+
+
+@njit(cache=True)
+def digital_step(k, x, reference_m, noise, dig, bp, slopes, intercepts, b, a, low, high, cstate, delay_buf, rec):
+    """Sample ``k``: measure (noise, ADC, delay, inverse calibration), control, DAC. Returns the held driver
+    input (V) and fills the measurement and control columns of ``rec``.
+
+    ``x[4]`` is the analog sensor output (the caller keeps it equal to the curve when there is no sensor lag);
+    ``noise[k]`` holds the two channels' noise (the second is used by the coaxial laser pair only)."""
+    y_analog = x[4]
+    bits = int(dig[D_ADC_BITS])
+    if dig[D_COAXIAL] > 0.5:
+        x1, c1 = quantize(y_analog + noise[k, 0], dig[D_ADC_LO], dig[D_ADC_HI], bits)
+        x2, c2 = quantize(dig[D_COAX_D] - y_analog - dig[D_BALL_D] + noise[k, 1], dig[D_ADC_LO], dig[D_ADC_HI],
+                          bits)
+        sensor_out = x1
+        z_now = coaxial_centre_m(dig[D_COAX_D], x1, x2) - 0.5 * dig[D_BALL_D]
+        clipped = c1 or c2
+    else:
+        sensor_out, clipped = quantize(y_analog + noise[k, 0], dig[D_ADC_LO], dig[D_ADC_HI], bits)
+        z_now = curve_gap_m(sensor_out, bp, slopes, intercepts)
+    # Delay line of d samples: a buffer of d + 1 entries, filled with the first measurement at k = 0.
+    n_buf = delay_buf.size
+    if k == 0:
+        delay_buf[:] = z_now
+    delay_buf[k % n_buf] = z_now
+    z_meas = delay_buf[(k + 1) % n_buf]
+    err = reference_m[k] - z_meas
+    y, limited = sections_step(err, b, a, low, high, cstate, dig[D_ANTI_WINDUP] > 0.5)
+    u_ctrl = dig[D_GAIN] * y
+    u_held, dac_clipped = quantize(dig[D_U0] + u_ctrl, dig[D_DAC_LO], dig[D_DAC_HI], int(dig[D_DAC_BITS]))
+    rec[R_SENSOR] = sensor_out
+    rec[R_ZMEAS] = z_meas
+    rec[R_ERR] = err
+    rec[R_UCTRL] = u_ctrl
+    rec[R_U_IN] = u_held
+    rec[R_SAT_DAC] = 1.0 if (dac_clipped or clipped) else 0.0
+    rec[R_LIMITER] = 1.0 if limited else 0.0
+    return u_held
+
+
+@njit(cache=True)
+def run_loop(x, reference_m, force_N, mass_kg, noise, p, dig, bp, slopes, intercepts, b, a, low, high,
+             period_s, n_sub, delay_samples, record):
+    """The whole sampled-data simulation: for each sample k, record the state, run :func:`digital_step`, hold its
+    output and integrate to the next sample. ``force_N``/``mass_kg`` are per-sample (disturbances on the sample
+    clock); ``record`` is (n, N_RECORD), filled in place; ``x`` ends as the final state."""
+    n = reference_m.size
+    cstate = np.zeros((b.shape[0], 2))
+    delay_buf = np.zeros(delay_samples + 1)
+    work = np.zeros((5, x.size))
+    h = period_s / n_sub
+    for k in range(n):
+        t = k * period_s
+        rec = record[k]
+        if p[P_SENS_WB] <= 0.0:
+            x[4] = curve_output(x[0], bp, slopes, intercepts)
+        u_held = digital_step(k, x, reference_m, noise, dig, bp, slopes, intercepts, b, a, low, high, cstate,
+                              delay_buf, rec)
+        out, saturated = driver_output(x, u_held, t, p)
+        rec[R_T] = t
+        rec[R_REF] = reference_m[k]
+        rec[R_Z] = x[0]
+        rec[R_V] = x[1]
+        rec[R_I] = x[2]
+        rec[R_DRV_OUT] = out
+        rec[R_FDIST] = force_N[k]
+        rec[R_MASS] = mass_kg[k]
+        rec[R_SAT_DRIVER] = 1.0 if saturated else 0.0
+        at_stop = -1 if x[0] <= 0.0 else (1 if x[0] >= p[P_ZMAX] else 0)
+        touched = rk4_interval(t, x, u_held, force_N[k], mass_kg[k], h, n_sub, p, bp, slopes, intercepts, work)
+        rec[R_CONTACT] = touched if touched != 0 else at_stop

@@ -1,0 +1,89 @@
+"""The two ways to run a :class:`~maglab.sim.setup.TwinSetup`: the compiled kernel, and a Python loop that
+integrates the plant's own ``MaglevPlant.derivatives`` with ``solve_ivp`` sample by sample.
+
+The Python loop is the independent tight-tolerance reference of the accuracy test (rtol 1e-10), and the path
+taken for force laws the kernel does not compile (``exponential``, ``fitted``; looser default tolerance).
+Both share the digital side (:func:`maglab.sim.kernel.digital_step`), so they hold the same inputs.
+"""
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from maglab.sim import kernel as K
+from maglab.sim.sensors import curve_output
+
+
+def _sections(setup):
+    b, a, low, high = setup.sections
+    return b, a, low, high
+
+
+def run_compiled(setup):
+    """Run the compiled kernel; returns (record (n, N_RECORD), final state)."""
+    if not setup.compiled:
+        raise ValueError(f"force law '{setup.rig.magnet.name}' is not compiled; use run_python")
+    record = np.zeros((setup.n_samples, K.N_RECORD))
+    x = setup.x0.copy()
+    b, a, low, high = _sections(setup)
+    c = setup.curve
+    K.run_loop(x, setup.reference_m, setup.force_N, setup.mass_kg, setup.noise, setup.params, setup.digital,
+               c.breakpoints_m, c.slopes_V_per_m, c.intercepts_V, b, a, low, high, setup.period_s,
+               setup.n_substeps, setup.delay_samples, record)
+    return record, x
+
+
+def _augmented_rhs(setup, u_held, force_N, mass_kg):
+    """dx/dt of the 5-state model from the plant's derivatives (driver lag, ripple, sensor lag, added mass)."""
+    plant, p, c = setup.plant, setup.params, setup.curve
+    m, g = setup.rig.mass_kg, setup.rig.gravity_m_per_s2
+    gain = setup.rig.driver.gain
+
+    def rhs(t, x):
+        u_in = x[3] if p[K.P_DRV_WB] > 0.0 else u_held
+        u_in = u_in + p[K.P_RIPPLE_A] / gain * np.sin(p[K.P_RIPPLE_W] * t + p[K.P_RIPPLE_PHI])
+        dz, dv0, di = plant.derivatives(x[:3], u_in)
+        magnetic_N = m * (g - dv0)
+        a = g + (force_N - magnetic_N) / mass_kg
+        z, v = x[0], x[1]
+        if (z <= 0.0 and a < 0.0 and v <= 0.0) or (z >= p[K.P_ZMAX] and a > 0.0 and v >= 0.0):
+            a = 0.0
+        du = p[K.P_DRV_WB] * (u_held - x[3]) if p[K.P_DRV_WB] > 0.0 else 0.0
+        dy = p[K.P_SENS_WB] * (curve_output(z, c.breakpoints_m, c.slopes_V_per_m, c.intercepts_V) - x[4]) \
+            if p[K.P_SENS_WB] > 0.0 else 0.0
+        return np.array([dz, a, di, du, dy])
+
+    return rhs
+
+
+def run_python(setup, rtol=1e-8, atol=1e-12, method="DOP853"):
+    """Run the loop in Python, integrating each sample interval with ``solve_ivp`` on the plant's derivatives.
+
+    Returns (record, final state) like :func:`run_compiled`. Stops are applied at sample instants only, so the
+    reference is exact for flights that touch no stop.
+    """
+    n = setup.n_samples
+    record = np.zeros((n, K.N_RECORD))
+    x = setup.x0.copy()
+    b, a, low, high = _sections(setup)
+    c, p, T = setup.curve, setup.params, setup.period_s
+    cstate = np.zeros((b.shape[0], 2))
+    delay_buf = np.zeros(setup.delay_samples + 1)
+    scale = np.array([1e-3, 1e-2, 1e-1, 1.0, 1.0])  # per-state absolute tolerance scale (m, m/s, A, V, unit)
+    for k in range(n):
+        t = k * T
+        rec = record[k]
+        if p[K.P_SENS_WB] <= 0.0:
+            x[4] = curve_output(x[0], c.breakpoints_m, c.slopes_V_per_m, c.intercepts_V)
+        u_held = K.digital_step(k, x, setup.reference_m, setup.noise, setup.digital, c.breakpoints_m,
+                                c.slopes_V_per_m, c.intercepts_V, b, a, low, high, cstate, delay_buf, rec)
+        out, saturated = K.driver_output(x, u_held, t, p)
+        rec[K.R_T], rec[K.R_REF], rec[K.R_Z], rec[K.R_V], rec[K.R_I] = t, setup.reference_m[k], x[0], x[1], x[2]
+        rec[K.R_DRV_OUT], rec[K.R_FDIST], rec[K.R_MASS] = out, setup.force_N[k], setup.mass_kg[k]
+        rec[K.R_SAT_DRIVER] = 1.0 if saturated else 0.0
+        at_stop = -1 if x[0] <= 0.0 else (1 if x[0] >= p[K.P_ZMAX] else 0)
+        sol = solve_ivp(_augmented_rhs(setup, u_held, setup.force_N[k], setup.mass_kg[k]), (t, t + T), x,
+                        method=method, rtol=rtol, atol=atol * scale / 1e-3)
+        x = sol.y[:, -1].copy()
+        touched = int(K.apply_stops(x, p[K.P_ZMAX]))
+        rec[K.R_CONTACT] = touched if touched != 0 else at_stop
+    return record, x

@@ -1,0 +1,301 @@
+"""From a :class:`~maglab.sim.scenario.Scenario` to the arrays the loop runs on (:class:`TwinSetup`).
+
+Defaults (docs/simulation.md): the rig's operating point, sample period, sensor and driver; ADC +-5 V 16 bits
+(NI 9205) for voltage sensors; DAC +-10 V 16 bits (NI 9263); no noise, no delay, no driver bandwidth.
+The controller acts on the gap error ``e = r - z_measured`` (m) and its output u (V) is added to the
+equilibrium driver input u0: the DAC receives ``u0 + u``.
+"""
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from maglab.errors import ScenarioError
+from maglab.plant import MaglevPlant
+from maglab.rig import load_rig
+from maglab.sim import kernel as K
+from maglab.sim.checks import check_discrete_loop
+from maglab.sim.sensors import CurveArrays, curve_output, thesis_capacitive_calibration
+from maglab.validate import check_choice
+
+OWNER = "Scenario"
+COMPILED_LAWS = ("reluctance", "constant_inductance")
+DEFAULT_VOLTAGE_ADC = (-5.0, 5.0, 16)
+DEFAULT_LASER_RANGE_M = (0.0, 0.065)
+DEFAULT_DAC = (-10.0, 10.0, 16)
+DEFAULT_BALL_DIAMETER_M = 0.043
+RK4_STEP_TIMES_RATE = 0.25  # substep h chosen so that h * (fastest rate, rad/s) <= 0.25
+
+
+@dataclass(frozen=True)
+class TwinSetup:
+    """Everything one run needs: the rig and plant, the discrete controller, per-sample inputs, kernel vectors."""
+
+    scenario: object
+    rig: object
+    plant: object
+    operating_point: object
+    controller: object  # continuous python-control TF
+    difference_equation: object
+    period_s: float
+    reference_m: np.ndarray
+    force_N: np.ndarray
+    mass_kg: np.ndarray
+    noise: np.ndarray
+    params: np.ndarray
+    digital: np.ndarray
+    curve: CurveArrays
+    sensor_kind: str
+    sensor_unit: str
+    delay_samples: int
+    n_substeps: int
+    x0: np.ndarray
+    compiled: bool
+    warnings: tuple
+    spectral_radius: float
+
+    @property
+    def n_samples(self):
+        return self.reference_m.size
+
+    @property
+    def sections(self):
+        """(b, a, low, high) arrays of the controller sections for the kernel."""
+        secs = self.difference_equation.sections
+        b = np.array([s.b for s in secs], float).reshape(-1, 3)
+        a = np.array([s.a for s in secs], float).reshape(-1, 3)
+        low = np.array([s.output_min for s in secs], float)
+        high = np.array([s.output_max for s in secs], float)
+        return b, a, low, high
+
+
+def _sensor(scenario, rig):
+    table = scenario.sensor
+    kind = table.get("kind", "rig")
+    if kind == "rig":
+        if rig.sensor is None:
+            raise ScenarioError(f"The 'sensor.kind' parameter of {OWNER} is 'rig' but rig '{rig.name}' has no "
+                                f"[sensor] table; choose 'capacitive', 'laser' or 'coaxial_lasers'.")
+        calibration = rig.sensor
+    elif kind == "capacitive":
+        calibration = thesis_capacitive_calibration()
+    else:
+        calibration = None
+    volts = calibration is not None
+    unit = "V" if volts else "m"
+    for key in table:
+        if key.endswith("_V" if not volts else "_m") and key not in ("distance_m", "ball_diameter_m"):
+            raise ScenarioError(f"The 'sensor.{key}' parameter of {OWNER} does not apply to a sensor whose output is "
+                                f"in {unit} (kind '{kind}').")
+    if kind != "coaxial_lasers":
+        for key in ("distance_m", "ball_diameter_m"):
+            if key in table:
+                raise ScenarioError(f"The 'sensor.{key}' parameter of {OWNER} applies to kind 'coaxial_lasers' only.")
+    if volts:
+        curve = CurveArrays.from_calibration(calibration)
+        bandwidth = table.get("bandwidth_Hz", calibration.bandwidth_Hz)
+        low, high, bits = table.get("adc_min_V", DEFAULT_VOLTAGE_ADC[0]), table.get("adc_max_V", DEFAULT_VOLTAGE_ADC[1]), \
+            table.get("adc_bits", DEFAULT_VOLTAGE_ADC[2])
+        noise = table.get("noise_rms_V", 0.0)
+    else:
+        curve = CurveArrays.identity()
+        bandwidth = table.get("bandwidth_Hz", 0.0)
+        low, high = table.get("adc_min_m", DEFAULT_LASER_RANGE_M[0]), table.get("adc_max_m", DEFAULT_LASER_RANGE_M[1])
+        bits = table.get("adc_bits", 0)
+        noise = table.get("noise_rms_m", 0.0)
+    if low >= high:
+        raise ScenarioError(f"The sensor's ADC range of {OWNER} must have min < max. Got [{low!r}, {high!r}].")
+    coaxial = kind == "coaxial_lasers"
+    distance = ball = 0.0
+    if coaxial:
+        ball = table.get("ball_diameter_m", DEFAULT_BALL_DIAMETER_M)
+        if "distance_m" not in table:
+            raise ScenarioError(f"The 'sensor.distance_m' parameter of {OWNER} (distance between the two coaxial "
+                                f"lasers) is missing.")
+        distance = table["distance_m"]
+        if distance <= rig.z_max_m + ball:
+            raise ScenarioError(f"The 'sensor.distance_m' parameter of {OWNER} must exceed z_max + ball diameter "
+                                f"({rig.z_max_m + ball:g} m). Got {distance!r} instead.")
+    return dict(kind=kind, unit=unit, curve=curve, bandwidth_Hz=bandwidth, adc=(low, high, bits), noise_rms=noise,
+                coaxial=coaxial, distance_m=distance, ball_m=ball, delay=table.get("delay_samples", 0))
+
+
+def _reference(scenario, z0, n, period_s, rig):
+    table = scenario.reference
+    t = np.arange(n) * period_s
+    kind = table.get("kind", "step")
+    deviation = np.zeros(n)
+    if kind == "step":
+        deviation[t >= table.get("time_s", 0.0) - 1e-12] = table.get("step_m", 0.0)
+    elif kind == "staircase":
+        for level, time in zip(table["levels_m"], table["times_s"]):
+            deviation[t >= time - 1e-12] = level - z0
+    reference = z0 + deviation
+    if "prefilter" in table:
+        from maglab.discrete import DifferenceEquationRunner, discretize
+        from maglab.lti import parse_lti
+
+        prefilter = parse_lti(table["prefilter"])
+        runner = DifferenceEquationRunner(discretize(prefilter, period_s))
+        reference = z0 + runner.run(deviation)
+    bad = np.flatnonzero((reference <= 0.0) | (reference >= rig.z_max_m))
+    if bad.size:
+        raise ScenarioError(f"The reference of {OWNER} leaves the travel (0, {rig.z_max_m:g}) m: "
+                            f"{reference[bad[0]]:.6g} m at t = {t[bad[0]]:g} s.")
+    return reference
+
+
+def _disturbances(scenario, rig, n, period_s):
+    force = np.zeros(n)
+    mass = np.full(n, rig.mass_kg)
+    ripple = (0.0, 0.0, 0.0)
+    for k, item in enumerate(scenario.disturbances):
+        kind = item["kind"]
+        if kind == "ripple":
+            if ripple[0] != 0.0:
+                raise ScenarioError(f"{OWNER} allows one 'ripple' disturbance; disturbances[{k}] is a second one.")
+            if rig.driver.mode != "voltage":
+                raise ScenarioError(f"The 'disturbances[{k}]' ripple of {OWNER} needs a voltage driver (amplitude_V).")
+            ripple = (item.get("amplitude_V", 0.0), 2.0 * math.pi * item.get("frequency_Hz", 60.0),
+                      item.get("phase_rad", 0.0))
+            continue
+        if "time_s" not in item:
+            raise ScenarioError(f"The 'disturbances[{k}].time_s' parameter of {OWNER} is missing.")
+        start = int(round(item["time_s"] / period_s))  # disturbances act on the sample clock
+        if kind == "force_step":
+            stop = n if "duration_s" not in item else start + max(1, int(round(item["duration_s"] / period_s)))
+            force[start:stop] += item.get("force_N", 0.0)
+        elif kind == "force_impulse":
+            if start < n:
+                force[start] += item.get("impulse_N_s", 0.0) / period_s  # spread over one sample period
+        else:
+            mass[start:] += item.get("mass_kg", 0.0)
+    if np.any(mass <= 0.0):
+        raise ScenarioError(f"The added masses of {OWNER} make the moving mass non-positive ({mass.min():g} kg).")
+    return force, mass, ripple
+
+
+def _controller(scenario, rig, z0, period_s, controller=None):
+    """(continuous controller, DifferenceEquation, sampling-rule warning messages)."""
+    table = scenario.controller
+    from maglab.discrete import SamplingRuleWarning, discretize
+
+    if controller is None and "expression" in table:
+        from maglab.lti import parse_lti
+
+        controller = parse_lti(table["expression"])
+    elif controller is None:
+        from maglab.sim.designs import design_controller
+
+        controller = design_controller(table["design"], rig, z0)
+    options = {}
+    if "method" in table:
+        options["method"] = table["method"]
+    if "prewarp_rad_s" in table:
+        options["prewarp_rad_s"] = table["prewarp_rad_s"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SamplingRuleWarning)
+        deq = discretize(controller, period_s, **options)
+    messages = [str(w.message) for w in caught if issubclass(w.category, SamplingRuleWarning)]
+    if "output_min_V" in table or "output_max_V" in table:
+        deq = deq.with_output_limits(table.get("output_min_V", -math.inf), table.get("output_max_V", math.inf))
+    return controller, deq, messages
+
+
+def fastest_rate_rad_s(plant, op, extra_rates):
+    """The fastest rate (rad/s) the integrator must resolve: plant poles at the operating point, the coil's
+    R/L0 bound, and the given extra rates (bandwidths, ripple)."""
+    A, _ = plant.jacobian(np.array([op.z0_m, 0.0, op.i0_A]), op.driver_input_V)
+    rates = [float(np.max(np.abs(np.linalg.eigvals(A))))] + [r for r in extra_rates if r > 0.0]
+    law = plant.law
+    if plant.rig.driver.mode == "voltage":
+        rates.append(plant.rig.coil_resistance_ohm / float(law.inductance_H(plant.rig.z_max_m)))
+    return max(rates)
+
+
+def kernel_parameters(rig, driver_bandwidth_Hz, sensor_bandwidth_Hz, ripple):
+    """The kernel's parameter vector (see maglab.sim.kernel P_*). The force-law entries are filled only for the
+    compiled laws (COMPILED_LAWS); other laws run on the Python path, which takes its physics from the plant."""
+    law = rig.magnet
+    p = np.zeros(K.N_PARAMS)
+    if law.name == "reluctance":
+        p[K.P_KF], p[K.P_KL], p[K.P_K2], p[K.P_L0], p[K.P_EMF] = law.k1_H_m, law.k1_H_m, law.k2_m, law.L0_H, 1.0
+    elif law.name == "constant_inductance":
+        p[K.P_KF], p[K.P_KL], p[K.P_K2], p[K.P_L0] = 2.0 * law.k_N_m2_per_A2, 0.0, law.z_offset_m, law.L_H
+    p[K.P_MASS], p[K.P_G], p[K.P_R] = rig.mass_kg, rig.gravity_m_per_s2, rig.coil_resistance_ohm
+    drv = rig.driver
+    if drv.mode == "current":
+        p[K.P_DGAIN], p[K.P_DOFF], p[K.P_DMIN], p[K.P_DMAX] = drv.gain_A_per_V, drv.offset_A, drv.output_min_A, \
+            drv.output_max_A
+        p[K.P_CURRENT_MODE], p[K.P_CUR_WB] = 1.0, 2.0 * math.pi * drv.bandwidth_Hz
+    else:
+        p[K.P_DGAIN], p[K.P_DOFF], p[K.P_DMIN], p[K.P_DMAX] = drv.gain_V_per_V, drv.offset_V, drv.output_min_V, \
+            drv.output_max_V
+    p[K.P_DRV_WB] = 2.0 * math.pi * driver_bandwidth_Hz
+    p[K.P_SENS_WB] = 2.0 * math.pi * sensor_bandwidth_Hz
+    p[K.P_ZMAX] = rig.z_max_m
+    p[K.P_RIPPLE_A], p[K.P_RIPPLE_W], p[K.P_RIPPLE_PHI] = ripple
+    return p
+
+
+def prepare(scenario, controller=None):
+    """Resolve ``scenario`` into a :class:`TwinSetup` (loads the rig, designs/discretizes the controller).
+
+    ``controller``: a continuous python-control TF that replaces the scenario's [controller] expression/design
+    (the discretization options of the scenario still apply)."""
+    from maglab.errors import RigError
+
+    try:
+        rig = load_rig(scenario.rig)
+    except RigError as error:
+        raise ScenarioError(f"The 'scenario.rig' parameter of {OWNER}: {error}") from None
+    plant = MaglevPlant(rig)
+    z0 = scenario.operating_point.get("z0_m", rig.z0_m)
+    op = plant.equilibrium(z0)
+    period_s = scenario.sampling.get("period_s", rig.sample_period_s)
+    n = int(math.floor(scenario.duration_s / period_s + 1e-9)) + 1
+    if n < 2:
+        raise ScenarioError(f"The 'scenario.duration_s' parameter of {OWNER} must cover at least one sample period "
+                            f"({period_s:g} s). Got {scenario.duration_s!r} instead.")
+    sensor = _sensor(scenario, rig)
+    reference = _reference(scenario, z0, n, period_s, rig)
+    force, mass, ripple = _disturbances(scenario, rig, n, period_s)
+    controller, deq, messages = _controller(scenario, rig, z0, period_s, controller)
+    spectral_radius = check_discrete_loop(rig, z0, deq, sensor["bandwidth_Hz"], sensor["delay"])
+    driver_bw = scenario.driver.get("bandwidth_Hz", 0.0)
+    params = kernel_parameters(rig, driver_bw, sensor["bandwidth_Hz"], ripple)
+    extra = [2.0 * math.pi * driver_bw, 2.0 * math.pi * sensor["bandwidth_Hz"], ripple[1]]
+    if rig.driver.mode == "current":
+        extra.append(2.0 * math.pi * rig.driver.bandwidth_Hz)
+    rate = fastest_rate_rad_s(plant, op, extra)
+    n_sub = max(1, math.ceil(period_s * rate / RK4_STEP_TIMES_RATE))
+    if "max_substep_s" in scenario.integration:
+        n_sub = max(n_sub, math.ceil(period_s / scenario.integration["max_substep_s"] - 1e-9))
+    dac = scenario.dac
+    dac_lo, dac_hi, dac_bits = dac.get("min_V", DEFAULT_DAC[0]), dac.get("max_V", DEFAULT_DAC[1]), \
+        dac.get("bits", DEFAULT_DAC[2])
+    if not dac_lo <= op.driver_input_V <= dac_hi:
+        raise ScenarioError(f"The DAC range [{dac_lo:g}, {dac_hi:g}] V of {OWNER} excludes the equilibrium driver "
+                            f"input u0 = {op.driver_input_V:.4g} V at z0 = {z0:g} m.")
+    digital = np.zeros(K.N_DIGITAL)
+    digital[[K.D_ADC_LO, K.D_ADC_HI, K.D_ADC_BITS]] = sensor["adc"]
+    digital[[K.D_DAC_LO, K.D_DAC_HI, K.D_DAC_BITS]] = dac_lo, dac_hi, dac_bits
+    digital[K.D_COAXIAL] = 1.0 if sensor["coaxial"] else 0.0
+    digital[K.D_COAX_D], digital[K.D_BALL_D] = sensor["distance_m"], sensor["ball_m"]
+    digital[K.D_U0] = op.driver_input_V
+    digital[K.D_ANTI_WINDUP] = 1.0 if scenario.controller.get("anti_windup", True) else 0.0
+    digital[K.D_GAIN] = deq.gain
+    noise = np.random.default_rng(scenario.seed).standard_normal((n, 2)) * sensor["noise_rms"]
+    start = check_choice(scenario.operating_point.get("start", "equilibrium"), "operating_point.start", OWNER,
+                         ("equilibrium", "support"), ScenarioError)
+    z_start, i_start = (z0, op.i0_A) if start == "equilibrium" else (rig.z_max_m, 0.0)
+    y_start = float(curve_output(z_start, sensor["curve"].breakpoints_m, sensor["curve"].slopes_V_per_m,
+                                 sensor["curve"].intercepts_V))
+    x0 = np.array([z_start, 0.0, i_start, op.driver_input_V, y_start])
+    return TwinSetup(scenario=scenario, rig=rig, plant=plant, operating_point=op, controller=controller,
+                     difference_equation=deq, period_s=period_s, reference_m=reference, force_N=force, mass_kg=mass,
+                     noise=noise, params=params, digital=digital, curve=sensor["curve"], sensor_kind=sensor["kind"],
+                     sensor_unit=sensor["unit"], delay_samples=sensor["delay"], n_substeps=n_sub, x0=x0,
+                     compiled=rig.magnet.name in COMPILED_LAWS, warnings=tuple(messages), spectral_radius=spectral_radius)
