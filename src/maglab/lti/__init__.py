@@ -4,12 +4,18 @@ Internally systems are kept as zeros/poles/gain (:class:`Zpk`) and cascade state
 python-control objects are accepted and returned at the API boundary.
 """
 
+from maglab.lti.analysis import ControllerNorms, LoopAnalysis, analyze, controller_norms
+from maglab.lti.expr import parse_lti, parse_zpk
 from maglab.lti.frequency import FrequencyMetrics, GainMargin, PhaseMargin, frequency_metrics
+from maglab.lti.loop import Loop
 from maglab.lti.norms import h2_energy, h2_norm, hinf_norm
+from maglab.lti.nyquist import NyquistStability, encirclements_ccw, nyquist_stability
 from maglab.lti.step import StepMetrics, step_metrics
 from maglab.lti.zpk import Zpk, as_zpk, closed_loop, zpk
 
 __all__ = [
-    "FrequencyMetrics", "GainMargin", "PhaseMargin", "StepMetrics", "Zpk",
-    "as_zpk", "closed_loop", "frequency_metrics", "h2_energy", "h2_norm", "hinf_norm", "step_metrics", "zpk",
+    "ControllerNorms", "FrequencyMetrics", "GainMargin", "Loop", "LoopAnalysis", "NyquistStability",
+    "PhaseMargin", "StepMetrics", "Zpk",
+    "analyze", "as_zpk", "closed_loop", "controller_norms", "encirclements_ccw", "frequency_metrics",
+    "h2_energy", "h2_norm", "hinf_norm", "nyquist_stability", "parse_lti", "parse_zpk", "step_metrics", "zpk",
 ]

@@ -173,7 +173,7 @@ class _Modal:
         diff[:, np.arange(n), np.arange(n)] = 1.0
         residues = _polyval(num, poles) / (den[:, :1] * np.prod(diff, axis=2))
         self.coef = residues / poles
-        off = np.abs(diff) + np.eye(n)[None] * np.inf
+        off = np.where(np.eye(n, dtype=bool)[None], np.inf, np.abs(diff))
         self.repeated = np.min(off, axis=(1, 2), initial=np.inf) < _REPEATED_POLES_REL * (
             np.max(np.abs(poles), axis=1, initial=0.0) + 1e-300)
 
@@ -221,19 +221,19 @@ class _Response:
                 out[hit] = self._expm.value(local, t[hit])
         return out
 
-    def grid(self, scale):
-        """Per-row time grids (M, K) reaching where the modal envelope is below ``_ENVELOPE_TOL * scale``."""
-        amp, sigma = np.abs(self.coef), self.poles.real
+    def grid(self, rows, scale):
+        """Time grids (Q, K) for ``rows``, reaching where the modal envelope is below ``_ENVELOPE_TOL * scale``."""
+        amp, sigma, poles = np.abs(self.coef[rows]), self.poles[rows].real, self.poles[rows]
         target = _ENVELOPE_TOL * scale
-        t_end = np.zeros(len(scale))
-        for _ in range(60):  # Newton on log(envelope) - log(target): convex and decreasing, so monotone
+        t_end = np.zeros(len(rows))
+        for _ in range(60):  # Newton on log(envelope/target): convex and decreasing, so it converges monotonically
             env = np.exp(sigma * t_end[:, None]) * amp
             total = env.sum(axis=1)
             step = (np.log(total) - np.log(target)) / ((env * sigma).sum(axis=1) / total)
             t_end = np.maximum(t_end - np.where(total > target, step, 0.0), 0.0)
         t_end = np.maximum(t_end, 3.0 / np.min(-sigma, axis=1))
         significant = amp * np.exp(sigma * 0.25 * t_end[:, None]) > 2e-3 * scale[:, None]
-        periods = np.where(significant, t_end[:, None] * np.abs(self.poles.imag) / (2 * np.pi), 0.0)
+        periods = np.where(significant, t_end[:, None] * np.abs(poles.imag) / (2 * np.pi), 0.0)
         n_uniform = int(np.clip(_SAMPLES_PER_PERIOD * periods.max(initial=0.0), 300, 5000))
         unit = np.unique(np.concatenate([np.linspace(0.0, 1.0, n_uniform), np.logspace(-5, 0, 150)]))
         return t_end[:, None] * unit[None, :]
@@ -314,26 +314,23 @@ def _settling(resp, rows, t, err, band):
 
 def _step_metrics(resp, stable):
     """Step metrics of the stable rows of ``resp`` (a dict of arrays, NaN elsewhere)."""
-    m = len(stable)
-    out = {name: np.full(m, np.nan) for name in ("settling_time_2pct_s", "settling_time_5pct_s", "overshoot_pct",
-                                                  "rise_time_s", "peak_time_s", "peak_value")}
+    out = {name: np.full(len(stable), np.nan) for name in (
+        "settling_time_2pct_s", "settling_time_5pct_s", "overshoot_pct", "rise_time_s", "peak_time_s", "peak_value")}
     rows = np.flatnonzero(stable & (resp.final != 0) & np.isfinite(resp.final))
     if rows.size == 0:
         return out
     final = resp.final[rows]
-    t = resp.grid(np.abs(final))[...]
-    t_rows = t
-    y = resp.value(rows, t_rows)
+    t = resp.grid(rows, np.abs(final))
+    y = resp.value(rows, t)
     err = y - final[:, None]
-    out["settling_time_2pct_s"][rows] = _settling(resp, rows, t_rows, err, 0.02)
-    out["settling_time_5pct_s"][rows] = _settling(resp, rows, t_rows, err, 0.05)
+    out["settling_time_2pct_s"][rows] = _settling(resp, rows, t, err, 0.02)
+    out["settling_time_5pct_s"][rows] = _settling(resp, rows, t, err, 0.05)
     sign = np.sign(final)
     signed = y * sign[:, None]
-    t10 = _first_crossing(resp, rows, t_rows, signed, 0.1 * np.abs(final))
-    t90 = _first_crossing(resp, rows, t_rows, signed, 0.9 * np.abs(final))
+    t10 = _first_crossing(resp, rows, t, signed, 0.1 * np.abs(final))
+    t90 = _first_crossing(resp, rows, t, signed, 0.9 * np.abs(final))
     out["rise_time_s"][rows] = t90 - t10
-    fun = lambda x: sign * resp.value(rows, x[:, None])[:, 0]  # noqa: E731
-    t_peak, y_peak = _refine_peak(fun, t_rows, signed)
+    t_peak, y_peak = _refine_peak(lambda x: sign * resp.value(rows, x[:, None])[:, 0], t, signed)
     overshoot = 100.0 * (y_peak - np.abs(final)) / np.abs(final)
     exceeds = overshoot > 0
     out["overshoot_pct"][rows] = np.where(exceeds, overshoot, 0.0)
@@ -342,18 +339,224 @@ def _step_metrics(resp, stable):
     return out
 
 
-def _peak_abs(resp, stable):
-    """max |u(t)| over t >= 0 for the stable rows (NaN elsewhere)."""
-    out = np.full(len(stable), np.nan)
-    rows = np.flatnonzero(stable)
-    if rows.size == 0:
-        return out
+def _peak_abs(resp, rows):
+    """max |u(t)| over t >= 0 for ``rows`` (stable responses)."""
     limits = np.maximum(np.abs(resp.final[rows]), np.abs(resp.direct[rows]))
     scale = np.maximum(limits, np.abs(resp.coef[rows]).sum(axis=1))
-    t = resp.grid(np.full(len(resp.final), 1.0) * np.maximum(
-        np.abs(resp.final), np.abs(resp.coef).sum(axis=1)))[rows]
-    fun = lambda x: np.abs(resp.value(rows, x[:, None])[:, 0])  # noqa: E731
-    _, peak = _refine_peak(fun, t, np.abs(resp.value(rows, t)))
-    out[rows] = np.maximum(peak, limits)
-    del scale
+    t = resp.grid(rows, scale)
+    _, peak = _refine_peak(lambda x: np.abs(resp.value(rows, x[:, None])[:, 0]), t, np.abs(resp.value(rows, t)))
+    return np.maximum(peak, limits)
+
+
+# -------------------------------------------------------------------------------------------- frequency side
+def _degree(p):
+    """Effective degree of each row (-1 for the zero polynomial)."""
+    nonzero = p != 0
+    return np.where(nonzero.any(axis=1), p.shape[1] - 1 - np.argmax(nonzero, axis=1), -1)
+
+
+def _corner_range(polys):
+    """Per-row (low, high) corner frequencies estimated from coefficient ratios of the given polynomials."""
+    low = np.full(polys[0].shape[0], np.inf)
+    high = np.zeros(polys[0].shape[0])
+    for p in polys:
+        mag = np.abs(p)
+        for i in range(p.shape[1]):
+            for j in range(i + 1, p.shape[1]):
+                ok = (mag[:, i] > 0) & (mag[:, j] > 0)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    corner = np.where(ok, (mag[:, j] / mag[:, i]) ** (1.0 / (j - i)), np.nan)
+                low, high = np.fmin(low, corner), np.fmax(high, corner)
+    low = np.where(np.isfinite(low), low, 1.0)
+    return low, np.where(high > 0, high, 1.0)
+
+
+class _Frequency:
+    """J(jw) and C(jw) of a batch at per-row frequencies."""
+
+    def __init__(self, num, den, specifies, plant_num, plant_den):
+        self.num, self.den, self.loop_given = num, den, specifies == "loop"
+        self.pn, self.pd = plant_num[None, :], plant_den[None, :]
+
+    def loop_controller(self, rows, w):
+        s = 1j * w
+        given = _polyval(self.num[rows], s) / _polyval(self.den[rows], s)
+        plant = _polyval(self.pn, s) / _polyval(self.pd, s)
+        return (given, given / plant) if self.loop_given else (given * plant, given)
+
+    def loop(self, rows, w):
+        return self.loop_controller(rows, w)[0]
+
+
+def _pairs(mask):
+    """(row, column) index pairs of the True entries of a 2-D mask."""
+    return np.nonzero(mask)
+
+
+def _frequency_metrics(freq, jn, jd, cn, cd, cl_poles):
+    """Margins, crossover, Ms, Mt, Cmax for all rows of a batch (dict of arrays)."""
+    m = jn.shape[0]
+    rows_all = np.arange(m)
+    low, high = _corner_range([jn, jd, cn, cd])
+    mags = np.abs(cl_poles)
+    low = np.fmin(low, np.min(np.where(mags > 0, mags, np.inf), axis=1, initial=np.inf))
+    high = np.fmax(high, np.max(mags, axis=1, initial=0.0))
+    log_lo, log_hi = np.log(low) - 3 * np.log(10.0), np.log(high) + 3 * np.log(10.0)
+    k = int(np.ceil(_POINTS_PER_DECADE * np.max(log_hi - log_lo) / np.log(10.0))) + 1
+    x = log_lo[:, None] + (log_hi - log_lo)[:, None] * np.linspace(0.0, 1.0, k)[None, :]
+    loop, ctrl = freq.loop_controller(rows_all, np.exp(x))
+    out = {}
+
+    # gain crossings |J| = 1 -> phase margins (the smallest one)
+    g = np.log(np.abs(loop))
+    r, c = _pairs((np.sign(g[:, :-1]) != np.sign(g[:, 1:])) & np.isfinite(g[:, :-1]) & np.isfinite(g[:, 1:]))
+    fun = lambda xx: np.log(np.abs(freq.loop(r, np.exp(xx)[:, None])[:, 0]))  # noqa: E731
+    xc = _bisect(fun, x[r, c], x[r, c + 1], g[r, c]) if r.size else np.zeros(0)
+    pm = np.degrees(np.angle(-freq.loop(r, np.exp(xc)[:, None])[:, 0])) if r.size else np.zeros(0)
+    pm_row = np.full(m, np.inf)
+    np.minimum.at(pm_row, r, pm)
+    wc_row = np.full(m, np.nan)
+    hit = pm == pm_row[r]
+    wc_row[r[hit]] = np.exp(xc[hit])
+    out["phase_margin_deg"] = np.where(np.isfinite(pm_row), pm_row, np.nan)
+    out["gain_crossover_rad_per_s"] = wc_row
+
+    # phase crossings of the negative real axis (including w = 0 when J(0) < 0) -> gain margins
+    h = loop.imag / np.abs(loop)
+    neg = loop.real < 0
+    r, c = _pairs((np.sign(h[:, :-1]) != np.sign(h[:, 1:])) & (neg[:, :-1] | neg[:, 1:]))
+    fun = lambda xx: (lambda v: v.imag / np.abs(v))(freq.loop(r, np.exp(xx)[:, None])[:, 0])  # noqa: E731
+    xp = _bisect(fun, x[r, c], x[r, c + 1], h[r, c]) if r.size else np.zeros(0)
+    at = freq.loop(r, np.exp(xp)[:, None])[:, 0] if r.size else np.zeros(0, dtype=complex)
+    keep = at.real < 0
+    r, margins = r[keep], -20.0 * np.log10(np.abs(at[keep]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        j0 = jn[:, -1] / jd[:, -1]
+    dc = np.flatnonzero(np.isfinite(j0) & (j0 < 0))
+    r = np.concatenate([r, dc])
+    margins = np.concatenate([margins, -20.0 * np.log10(-j0[dc])])
+    lower, upper = np.full(m, -np.inf), np.full(m, np.inf)
+    np.maximum.at(lower, r[margins < 0], margins[margins < 0])
+    np.minimum.at(upper, r[margins >= 0], margins[margins >= 0])
+    out["gain_margin_lower_db"], out["gain_margin_upper_db"] = lower, upper
+    nearest = np.where(-lower <= upper, lower, upper)
+    out["gain_margin_db"] = np.where(np.isfinite(nearest), nearest, np.nan)
+
+    # peaks of |S|, |T|, |C|, with their limits at w = 0 and w -> inf
+    with np.errstate(divide="ignore", invalid="ignore"):
+        j_ends = [jn[:, -1] / jd[:, -1], _lead_ratio(jn, jd)]
+        c_ends = [np.abs(cn[:, -1] / cd[:, -1]), np.abs(_lead_ratio(cn, cd))]
+    for name, mag in (("ms", _s_mag), ("mt", _t_mag)):
+        fun = lambda xx, f=mag: f(freq.loop(rows_all, np.exp(xx)[:, None])[:, 0])  # noqa: E731
+        _, peak = _refine_peak(fun, x, mag(loop))
+        out[name] = np.fmax(peak, np.fmax(mag(j_ends[0]), mag(j_ends[1])))
+    fun = lambda xx: np.abs(freq.loop_controller(rows_all, np.exp(xx)[:, None])[1][:, 0])  # noqa: E731
+    _, peak = _refine_peak(fun, x, np.abs(ctrl))
+    out["cmax"] = np.fmax(peak, np.fmax(np.nan_to_num(c_ends[0], nan=0.0, posinf=np.inf),
+                                              np.nan_to_num(c_ends[1], nan=0.0, posinf=np.inf)))
     return out
+
+
+def _s_mag(v):
+    """|1/(1+J)|, 0 where J is infinite."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.isinf(v), 0.0, 1.0 / np.abs(1.0 + v))
+
+
+def _t_mag(v):
+    """|J/(1+J)|, 1 where J is infinite."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.isinf(v), 1.0, np.abs(v / (1.0 + v)))
+
+
+def _lead_ratio(num, den):
+    """F(inf) per row: ratio of leading coefficients when deg num == deg den, 0 when lower, inf when higher."""
+    dn, dd = _degree(num), _degree(den)
+    rows = np.arange(num.shape[0])
+    lead = num[rows, num.shape[1] - 1 - np.maximum(dn, 0)] / den[rows, den.shape[1] - 1 - np.maximum(dd, 0)]
+    return np.where(dn > dd, np.inf, np.where(dn == dd, lead, 0.0))
+
+
+# ------------------------------------------------------------------------------------------------ evaluation
+def _proper_part(num, width):
+    """``num`` cut to ``width`` columns, and the rows whose dropped leading coefficients are not zero (improper)."""
+    extra = num.shape[1] - width
+    if extra <= 0:
+        return num, np.zeros(num.shape[0], dtype=bool)
+    return num[:, extra:], np.any(num[:, :extra] != 0, axis=1)
+
+
+def evaluate_batch(batch):
+    """All metrics (a dict name -> array) for the rows of one :class:`LoopBatch`, in its row order."""
+    if batch.specifies not in ("loop", "controller"):
+        raise AnalysisError(f"LoopBatch.specifies must be 'loop' or 'controller'. Got {batch.specifies!r} instead.")
+    pn = np.atleast_2d(np.asarray(batch.plant_num, dtype=float))
+    pd = np.atleast_2d(np.asarray(batch.plant_den, dtype=float))
+    num, den = np.atleast_2d(np.asarray(batch.num, dtype=float)), np.atleast_2d(np.asarray(batch.den, dtype=float))
+    if batch.specifies == "loop":
+        jn, jd, cn, cd = num, den, poly_mul(num, pd), poly_mul(den, pn)
+        u_num = cn  # u/r = C S = T/P = Nj Dp / ((Dj + Nj) Np)
+    else:
+        jn, jd, cn, cd = poly_mul(num, pn), poly_mul(den, pd), num, den
+        u_num = poly_mul(num, pd)  # u/r = Nc Dp / (Dc Dp + Nc Np)
+    plant_zeros = np.roots(_trim(pn)[0])
+    dcl = poly_add(jd, jn)
+    m = num.shape[0]
+    res = {name: np.full(m, np.nan) for name in METRIC_NAMES}
+    res["stable"] = np.zeros(m, dtype=bool)
+    lead = np.argmax(dcl != 0, axis=1)
+    for start in np.unique(lead):
+        sel = np.flatnonzero((lead == start) & dcl.any(axis=1))
+        d = dcl[sel, start:]
+        if sel.size == 0 or d.shape[1] < 2:
+            continue  # static or ill-posed loops (1 + J identically constant) are not evaluated
+        t_num, improper = _proper_part(jn[sel], d.shape[1])
+        poles = _roots(d)
+        stable = np.all(poles.real < 0, axis=1) & ~improper
+        resp = _Response(t_num, d, poles)
+        res["stable"][sel] = stable
+        res["final_value"][sel] = np.where(improper, np.nan, resp.final)
+        res["steady_state_error"][sel] = 1.0 - res["final_value"][sel]
+        for name, values in _step_metrics(resp, stable).items():
+            res[name][sel] = values
+        if batch.specifies == "loop":
+            den_u = poly_mul(d, pn)
+            poles_u = np.concatenate([poles, np.broadcast_to(plant_zeros, (sel.size, plant_zeros.size))], axis=1)
+        else:
+            den_u, poles_u = d, poles
+        num_u, improper_u = _proper_part(u_num[sel], den_u.shape[1])
+        peak = np.where(stable, np.inf, np.nan)
+        ok = np.flatnonzero(stable & ~improper_u & np.all(poles_u.real < 0, axis=1))
+        if ok.size:
+            peak[ok] = _peak_abs(_Response(num_u, den_u, poles_u), ok)
+        res["peak_control_per_unit"][sel] = peak
+        freq = _Frequency(num[sel], den[sel], batch.specifies, pn[0], pd[0])
+        for name, values in _frequency_metrics(freq, jn[sel], jd[sel], cn[sel], cd[sel], poles).items():
+            res[name][sel] = values
+    return res
+
+
+def iter_evaluate(family, params, chunk_size=2048):
+    """Yield ``(start, BatchMetrics)`` for consecutive chunks of ``params`` (N, p): memory bounded by the chunk."""
+    params = family.check(params)
+    for start in range(0, params.shape[0], chunk_size):
+        chunk = params[start:start + chunk_size]
+        res = {name: np.full(chunk.shape[0], np.nan) for name in METRIC_NAMES}
+        res["stable"] = np.zeros(chunk.shape[0], dtype=bool)
+        for batch in family.loop_batches(chunk):
+            for name, values in evaluate_batch(batch).items():
+                res[name][batch.rows] = values
+        yield start, BatchMetrics(**res)
+
+
+def evaluate(family, params, chunk_size=2048, progress=None):
+    """Metrics of every candidate row of ``params`` for ``family``; ``progress(done, total)`` after each chunk."""
+    parts = []
+    total = np.shape(params)[0]
+    for start, metrics in iter_evaluate(family, params, chunk_size):
+        parts.append(metrics)
+        if progress is not None:
+            progress(start + len(metrics), total)
+    if not parts:
+        return BatchMetrics(**{name: np.zeros(0, dtype=bool if name == "stable" else float) for name in METRIC_NAMES})
+    return BatchMetrics.concatenate(parts)

@@ -73,7 +73,7 @@ class FrequencyMetrics:
 
 
 def _db(x):
-    return 20.0 * np.log10(x) if x > 0 else -np.inf
+    return float(20.0 * np.log10(x)) if x > 0 else -np.inf
 
 
 def _not_near_axis_poles(zpk_, w):

@@ -210,4 +210,4 @@ def _metrics_from_samples(response, t, dev, final, band, horizon):
     undershoot = max(0.0, -100.0 * float(np.min(level)) / mag)
     return StepMetrics(True, band, final_value=final, steady_state_error=1.0 - final, overshoot_pct=overshoot,
                        undershoot_pct=undershoot, settling_time_s=settling, rise_time_s=rise, peak_time_s=peak_time,
-                       peak_value=sign * peak_value, horizon_s=horizon)
+                       peak_value=float(sign * peak_value), horizon_s=float(horizon))

@@ -137,13 +137,14 @@ def _clean_roots(roots, what):
     roots = np.asarray(roots, dtype=complex).ravel()
     if not np.all(np.isfinite(roots)):
         raise AnalysisError(f"The {what} must be finite numbers. Got {roots.tolist()} instead.")
+    _check_conjugate(roots, what)
     return _conjugate_sorted(roots)
 
 
 def _conjugate_sorted(roots):
     """Roots with conjugate pairs made exact: real roots real, each complex root followed by its conjugate."""
     roots = np.asarray(roots, dtype=complex)
-    scale = np.maximum(np.abs(roots), 1e-300)
+    scale = np.abs(roots)
     real = roots[np.abs(roots.imag) <= 1e-12 * scale].real
     upper = roots[roots.imag > 1e-12 * scale]
     out = [complex(r) for r in np.sort(real)]
@@ -177,16 +178,15 @@ def zpk(zeros, poles, gain):
         raise AnalysisError(f"The 'gain' of a transfer function must be a finite number. Got {gain!r} instead.")
     z = _clean_roots(zeros, "zeros")
     p = _clean_roots(poles, "poles")
-    _check_conjugate(z, "zeros")
-    _check_conjugate(p, "poles")
     if gain == 0:
         return Zpk(np.array([], dtype=complex), np.array([], dtype=complex), 0.0)
     return _cancel(z, p, gain)
 
 
 def _check_conjugate(roots, what):
-    upper = np.sort_complex(roots[roots.imag > 0])
-    lower = np.sort_complex(np.conj(roots[roots.imag < 0]))
+    tiny = np.abs(roots.imag) <= 1e-12 * np.abs(roots)
+    upper = np.sort_complex(roots[(roots.imag > 0) & ~tiny])
+    lower = np.sort_complex(np.conj(roots[(roots.imag < 0) & ~tiny]))
     if len(upper) != len(lower) or not np.allclose(upper, lower, rtol=1e-9, atol=0):
         raise AnalysisError(f"The complex {what} must come in conjugate pairs. Got {roots.tolist()} instead.")
 
@@ -356,7 +356,9 @@ def to_ss_arrays(zpk_):
     for zeros, poles in _sections(zpk_):
         A, B, C, D = _section_ss(zeros, poles)
         ref = max(np.max(np.abs(poles)), 1e-12)
-        g = abs(Zpk(np.array(zeros, dtype=complex), np.array(poles, dtype=complex), 1.0)(np.array([1j * ref]))[0])
+        with np.errstate(all="ignore"):
+            section = Zpk(np.array(zeros, dtype=complex), np.array(poles, dtype=complex), 1.0)
+            g = abs(section(np.array([ref * np.exp(1.0j)]))[0])
         g = g if g > 0 and np.isfinite(g) else 1.0
         C, D = C / g, D / g
         total_log += np.log(g)
