@@ -12,6 +12,7 @@ from scipy.optimize import fsolve
 
 from maglab.design.base import as_tf, polys, make_design
 from maglab.errors import DesignError
+from maglab.plant import mudry_reduced_model
 from maglab.validate import check_positive, check_real
 
 OWNER = "Mudry's PD"
@@ -45,18 +46,13 @@ def mudry_pd_gains(mass_kg, kz_N_per_m, ki_N_per_A, settling_time_s, zeta):
     return MudryPDGains(omega_n, kp, td, k0)
 
 
-def mudry_current_plant(mass_kg, kz_N_per_m, ki_N_per_A):
-    """Mudry's current-input model ``Ga(s) = -ki/(m s^2 - kz)`` (A -> m), eq. (32)."""
-    return control.tf([-ki_N_per_A], [mass_kg, 0.0, -kz_N_per_m])
-
-
 def mudry_pd(mass_kg, kz_N_per_m, ki_N_per_A, settling_time_s=0.1, zeta=0.7, analyze=True):
     """Design Mudry's PD on ``Ga``; returns a Design with ``C = -Kp (1 + s Td)`` (negative-feedback convention).
 
     The closed loop is ``T(0) = Kp ki/(Kp ki - kz) = -K0``: the static error ``1 - T(0)`` is large (Mudry's conclusion).
     """
     gains = mudry_pd_gains(mass_kg, kz_N_per_m, ki_N_per_A, settling_time_s, zeta)
-    plant = mudry_current_plant(mass_kg, kz_N_per_m, ki_N_per_A)
+    plant = mudry_reduced_model(mass_kg, ki_N_per_A, kz_N_per_m)
     controller = control.tf([-gains.kp_A_per_m * gains.td_s, -gains.kp_A_per_m], [1.0])
     spec = {"mass_kg": mass_kg, "kz_N_per_m": kz_N_per_m, "ki_N_per_A": ki_N_per_A,
             "settling_time_s": settling_time_s, "zeta": zeta}
