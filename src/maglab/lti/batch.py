@@ -24,8 +24,8 @@ import scipy.linalg
 
 from maglab.errors import AnalysisError
 
-_BISECT_ITERS = 44
-_GOLDEN_ITERS = 44
+_BISECT_ITERS = 34
+_GOLDEN_ITERS = 34
 _ENVELOPE_TOL = 1e-4          # the time grid ends where the modal envelope is below this fraction of |y_final|
 _REPEATED_POLES_REL = 1e-6    # relative pole separation under which residues are not trusted
 _POINTS_PER_DECADE = 30
@@ -221,8 +221,13 @@ class _Response:
                 out[hit] = self._expm.value(local, t[hit])
         return out
 
-    def grid(self, rows, scale):
-        """Time grids (Q, K) for ``rows``, reaching where the modal envelope is below ``_ENVELOPE_TOL * scale``."""
+    def grids(self, rows, scale):
+        """Yield ``(positions, t)``: per-row time grids ``t`` for ``rows[positions]``, bucketed by size.
+
+        A grid ends where the modal envelope is below ``_ENVELOPE_TOL * scale``; it is the union of a uniform grid
+        resolving the long-lived modes and a log grid (from 1e-4 of the end) resolving the short-lived ones, both
+        with ``_SAMPLES_PER_PERIOD`` samples per period of every mode that is significant (> 0.2 % of ``scale``).
+        """
         amp, sigma, poles = np.abs(self.coef[rows]), self.poles[rows].real, self.poles[rows]
         target = _ENVELOPE_TOL * scale
         t_end = np.zeros(len(rows))
@@ -232,11 +237,21 @@ class _Response:
             step = (np.log(total) - np.log(target)) / ((env * sigma).sum(axis=1) / total)
             t_end = np.maximum(t_end - np.where(total > target, step, 0.0), 0.0)
         t_end = np.maximum(t_end, 3.0 / np.min(-sigma, axis=1))
-        significant = amp * np.exp(sigma * 0.25 * t_end[:, None]) > 2e-3 * scale[:, None]
-        periods = np.where(significant, t_end[:, None] * np.abs(poles.imag) / (2 * np.pi), 0.0)
-        n_uniform = int(np.clip(_SAMPLES_PER_PERIOD * periods.max(initial=0.0), 300, 5000))
-        unit = np.unique(np.concatenate([np.linspace(0.0, 1.0, n_uniform), np.logspace(-5, 0, 150)]))
-        return t_end[:, None] * unit[None, :]
+        with np.errstate(divide="ignore"):
+            life = np.clip(np.log(amp / (2e-3 * scale[:, None])) / -sigma, 0.0, t_end[:, None])
+        cycles = life * np.abs(poles.imag) / (2 * np.pi)
+        long_lived = life >= 0.25 * t_end[:, None]
+        n_uniform = _SAMPLES_PER_PERIOD * np.max(np.where(long_lived, cycles * t_end[:, None] / np.maximum(
+            life, 1e-300), 0.0), axis=1)
+        per_decade = 2.3 * _SAMPLES_PER_PERIOD * np.max(np.where(long_lived, 0.0, cycles), axis=1)
+        n_uniform = 2 ** np.ceil(np.log2(np.clip(n_uniform, 48, 4096))).astype(int)
+        per_decade = 2 ** np.ceil(np.log2(np.clip(per_decade, 8, 512))).astype(int)
+        keys = n_uniform * 1024 + per_decade
+        for key in np.unique(keys):
+            positions = np.flatnonzero(keys == key)
+            unit = np.unique(np.concatenate([np.linspace(0.0, 1.0, key // 1024 + 1),
+                                             np.logspace(-4, 0, 4 * (key % 1024) + 1)]))
+            yield positions, t_end[positions, None] * unit[None, :]
 
 
 def _bisect(fun, lo, hi, f_lo):
@@ -316,36 +331,38 @@ def _step_metrics(resp, stable):
     """Step metrics of the stable rows of ``resp`` (a dict of arrays, NaN elsewhere)."""
     out = {name: np.full(len(stable), np.nan) for name in (
         "settling_time_2pct_s", "settling_time_5pct_s", "overshoot_pct", "rise_time_s", "peak_time_s", "peak_value")}
-    rows = np.flatnonzero(stable & (resp.final != 0) & np.isfinite(resp.final))
-    if rows.size == 0:
-        return out
-    final = resp.final[rows]
-    t = resp.grid(rows, np.abs(final))
-    y = resp.value(rows, t)
-    err = y - final[:, None]
-    out["settling_time_2pct_s"][rows] = _settling(resp, rows, t, err, 0.02)
-    out["settling_time_5pct_s"][rows] = _settling(resp, rows, t, err, 0.05)
-    sign = np.sign(final)
-    signed = y * sign[:, None]
-    t10 = _first_crossing(resp, rows, t, signed, 0.1 * np.abs(final))
-    t90 = _first_crossing(resp, rows, t, signed, 0.9 * np.abs(final))
-    out["rise_time_s"][rows] = t90 - t10
-    t_peak, y_peak = _refine_peak(lambda x: sign * resp.value(rows, x[:, None])[:, 0], t, signed)
-    overshoot = 100.0 * (y_peak - np.abs(final)) / np.abs(final)
-    exceeds = overshoot > 0
-    out["overshoot_pct"][rows] = np.where(exceeds, overshoot, 0.0)
-    out["peak_time_s"][rows] = np.where(exceeds, t_peak, np.nan)
-    out["peak_value"][rows] = np.where(exceeds, y_peak, np.abs(final)) * sign
+    rows_all = np.flatnonzero(stable & (resp.final != 0) & np.isfinite(resp.final))
+    for positions, t in resp.grids(rows_all, np.abs(resp.final[rows_all])):
+        rows = rows_all[positions]
+        final = resp.final[rows]
+        y = resp.value(rows, t)
+        err = y - final[:, None]
+        out["settling_time_2pct_s"][rows] = _settling(resp, rows, t, err, 0.02)
+        out["settling_time_5pct_s"][rows] = _settling(resp, rows, t, err, 0.05)
+        sign = np.sign(final)
+        signed = y * sign[:, None]
+        t10 = _first_crossing(resp, rows, t, signed, 0.1 * np.abs(final))
+        t90 = _first_crossing(resp, rows, t, signed, 0.9 * np.abs(final))
+        out["rise_time_s"][rows] = t90 - t10
+        t_peak, y_peak = _refine_peak(lambda x: sign * resp.value(rows, x[:, None])[:, 0], t, signed)
+        overshoot = 100.0 * (y_peak - np.abs(final)) / np.abs(final)
+        exceeds = overshoot > 0
+        out["overshoot_pct"][rows] = np.where(exceeds, overshoot, 0.0)
+        out["peak_time_s"][rows] = np.where(exceeds, t_peak, np.nan)
+        out["peak_value"][rows] = np.where(exceeds, y_peak, np.abs(final)) * sign
     return out
 
 
-def _peak_abs(resp, rows):
-    """max |u(t)| over t >= 0 for ``rows`` (stable responses)."""
-    limits = np.maximum(np.abs(resp.final[rows]), np.abs(resp.direct[rows]))
-    scale = np.maximum(limits, np.abs(resp.coef[rows]).sum(axis=1))
-    t = resp.grid(rows, scale)
-    _, peak = _refine_peak(lambda x: np.abs(resp.value(rows, x[:, None])[:, 0]), t, np.abs(resp.value(rows, t)))
-    return np.maximum(peak, limits)
+def _peak_abs(resp, rows_all):
+    """max |u(t)| over t >= 0 for ``rows_all`` (stable responses), in that order."""
+    out = np.zeros(len(rows_all))
+    limits_all = np.maximum(np.abs(resp.final[rows_all]), np.abs(resp.direct[rows_all]))
+    scale = np.maximum(limits_all, np.abs(resp.coef[rows_all]).sum(axis=1))
+    for positions, t in resp.grids(rows_all, scale):
+        rows = rows_all[positions]
+        _, peak = _refine_peak(lambda x: np.abs(resp.value(rows, x[:, None])[:, 0]), t, np.abs(resp.value(rows, t)))
+        out[positions] = np.maximum(peak, limits_all[positions])
+    return out
 
 
 # -------------------------------------------------------------------------------------------- frequency side
@@ -353,6 +370,14 @@ def _degree(p):
     """Effective degree of each row (-1 for the zero polynomial)."""
     nonzero = p != 0
     return np.where(nonzero.any(axis=1), p.shape[1] - 1 - np.argmax(nonzero, axis=1), -1)
+
+
+def _lead_ratio(num, den):
+    """F(inf) per row: ratio of leading coefficients when deg num == deg den, 0 when lower, inf when higher."""
+    dn, dd = _degree(num), _degree(den)
+    rows = np.arange(num.shape[0])
+    lead = num[rows, num.shape[1] - 1 - np.maximum(dn, 0)] / den[rows, den.shape[1] - 1 - np.maximum(dd, 0)]
+    return np.where(dn > dd, np.inf, np.where(dn == dd, lead, 0.0))
 
 
 def _corner_range(polys):
@@ -367,8 +392,7 @@ def _corner_range(polys):
                 with np.errstate(divide="ignore", invalid="ignore"):
                     corner = np.where(ok, (mag[:, j] / mag[:, i]) ** (1.0 / (j - i)), np.nan)
                 low, high = np.fmin(low, corner), np.fmax(high, corner)
-    low = np.where(np.isfinite(low), low, 1.0)
-    return low, np.where(high > 0, high, 1.0)
+    return np.where(np.isfinite(low), low, 1.0), np.where(high > 0, high, 1.0)
 
 
 class _Frequency:
@@ -388,9 +412,16 @@ class _Frequency:
         return self.loop_controller(rows, w)[0]
 
 
-def _pairs(mask):
-    """(row, column) index pairs of the True entries of a 2-D mask."""
-    return np.nonzero(mask)
+def _s_mag(v):
+    """|1/(1+J)|, 0 where J is infinite."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.isinf(v), 0.0, 1.0 / np.abs(1.0 + v))
+
+
+def _t_mag(v):
+    """|J/(1+J)|, 1 where J is infinite."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.isinf(v), 1.0, np.abs(v / (1.0 + v)))
 
 
 def _frequency_metrics(freq, jn, jd, cn, cd, cl_poles):
@@ -409,10 +440,10 @@ def _frequency_metrics(freq, jn, jd, cn, cd, cl_poles):
 
     # gain crossings |J| = 1 -> phase margins (the smallest one)
     g = np.log(np.abs(loop))
-    r, c = _pairs((np.sign(g[:, :-1]) != np.sign(g[:, 1:])) & np.isfinite(g[:, :-1]) & np.isfinite(g[:, 1:]))
+    r, c = np.nonzero((np.sign(g[:, :-1]) != np.sign(g[:, 1:])) & np.isfinite(g[:, :-1]) & np.isfinite(g[:, 1:]))
     fun = lambda xx: np.log(np.abs(freq.loop(r, np.exp(xx)[:, None])[:, 0]))  # noqa: E731
-    xc = _bisect(fun, x[r, c], x[r, c + 1], g[r, c]) if r.size else np.zeros(0)
-    pm = np.degrees(np.angle(-freq.loop(r, np.exp(xc)[:, None])[:, 0])) if r.size else np.zeros(0)
+    xc = _bisect(fun, x[r, c], x[r, c + 1], g[r, c])
+    pm = np.degrees(np.angle(-freq.loop(r, np.exp(xc)[:, None])[:, 0]))
     pm_row = np.full(m, np.inf)
     np.minimum.at(pm_row, r, pm)
     wc_row = np.full(m, np.nan)
@@ -424,10 +455,10 @@ def _frequency_metrics(freq, jn, jd, cn, cd, cl_poles):
     # phase crossings of the negative real axis (including w = 0 when J(0) < 0) -> gain margins
     h = loop.imag / np.abs(loop)
     neg = loop.real < 0
-    r, c = _pairs((np.sign(h[:, :-1]) != np.sign(h[:, 1:])) & (neg[:, :-1] | neg[:, 1:]))
+    r, c = np.nonzero((np.sign(h[:, :-1]) != np.sign(h[:, 1:])) & (neg[:, :-1] | neg[:, 1:]))
     fun = lambda xx: (lambda v: v.imag / np.abs(v))(freq.loop(r, np.exp(xx)[:, None])[:, 0])  # noqa: E731
-    xp = _bisect(fun, x[r, c], x[r, c + 1], h[r, c]) if r.size else np.zeros(0)
-    at = freq.loop(r, np.exp(xp)[:, None])[:, 0] if r.size else np.zeros(0, dtype=complex)
+    xp = _bisect(fun, x[r, c], x[r, c + 1], h[r, c])
+    at = freq.loop(r, np.exp(xp)[:, None])[:, 0]
     keep = at.real < 0
     r, margins = r[keep], -20.0 * np.log10(np.abs(at[keep]))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -444,37 +475,17 @@ def _frequency_metrics(freq, jn, jd, cn, cd, cl_poles):
 
     # peaks of |S|, |T|, |C|, with their limits at w = 0 and w -> inf
     with np.errstate(divide="ignore", invalid="ignore"):
-        j_ends = [jn[:, -1] / jd[:, -1], _lead_ratio(jn, jd)]
-        c_ends = [np.abs(cn[:, -1] / cd[:, -1]), np.abs(_lead_ratio(cn, cd))]
+        j_ends = (jn[:, -1] / jd[:, -1], _lead_ratio(jn, jd))
+        c_ends = np.fmax(np.nan_to_num(np.abs(cn[:, -1] / cd[:, -1]), nan=0.0, posinf=np.inf),
+                         np.nan_to_num(np.abs(_lead_ratio(cn, cd)), nan=0.0, posinf=np.inf))
     for name, mag in (("ms", _s_mag), ("mt", _t_mag)):
         fun = lambda xx, f=mag: f(freq.loop(rows_all, np.exp(xx)[:, None])[:, 0])  # noqa: E731
         _, peak = _refine_peak(fun, x, mag(loop))
         out[name] = np.fmax(peak, np.fmax(mag(j_ends[0]), mag(j_ends[1])))
     fun = lambda xx: np.abs(freq.loop_controller(rows_all, np.exp(xx)[:, None])[1][:, 0])  # noqa: E731
     _, peak = _refine_peak(fun, x, np.abs(ctrl))
-    out["cmax"] = np.fmax(peak, np.fmax(np.nan_to_num(c_ends[0], nan=0.0, posinf=np.inf),
-                                              np.nan_to_num(c_ends[1], nan=0.0, posinf=np.inf)))
+    out["cmax"] = np.fmax(peak, c_ends)
     return out
-
-
-def _s_mag(v):
-    """|1/(1+J)|, 0 where J is infinite."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(np.isinf(v), 0.0, 1.0 / np.abs(1.0 + v))
-
-
-def _t_mag(v):
-    """|J/(1+J)|, 1 where J is infinite."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(np.isinf(v), 1.0, np.abs(v / (1.0 + v)))
-
-
-def _lead_ratio(num, den):
-    """F(inf) per row: ratio of leading coefficients when deg num == deg den, 0 when lower, inf when higher."""
-    dn, dd = _degree(num), _degree(den)
-    rows = np.arange(num.shape[0])
-    lead = num[rows, num.shape[1] - 1 - np.maximum(dn, 0)] / den[rows, den.shape[1] - 1 - np.maximum(dd, 0)]
-    return np.where(dn > dd, np.inf, np.where(dn == dd, lead, 0.0))
 
 
 # ------------------------------------------------------------------------------------------------ evaluation
