@@ -107,7 +107,7 @@ def require_sign(table, column, *, strict):
     if bad.size:
         row = bad[0]
         need = "> 0" if strict else ">= 0"
-        raise DataError(f"{table.where(row)}, column '{column}': must be {need}, got {values[row]!r}.")
+        raise DataError(f"{table.where(row)}, column '{column}': must be {need}, got {float(values[row])!r}.")
 
 
 def require_increasing(table, column):
@@ -116,5 +116,5 @@ def require_increasing(table, column):
     bad = np.flatnonzero(np.diff(values) <= 0)
     if bad.size:
         row = bad[0] + 1
-        raise DataError(f"{table.where(row)}, column '{column}': {values[row]!r} does not increase "
-                        f"(previous row has {values[row - 1]!r}).")
+        raise DataError(f"{table.where(row)}, column '{column}': {float(values[row])!r} does not increase "
+                        f"(previous row has {float(values[row - 1])!r}).")

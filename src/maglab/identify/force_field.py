@@ -214,6 +214,7 @@ class ForceFieldResult:
     inverse_force_fit: tuple
     direct: DirectFit
     rms_parabola_law_N: float
+    physical: bool
     data: ForceFieldData = field(repr=False, compare=False)
 
     @property
@@ -229,7 +230,7 @@ class ForceFieldResult:
             "delta_L_max_H": self.delta_L_max_H, "L0_H": self.L0_H, "gamma": self.gamma,
             "z0_m": op.z0_m, "i0_A": op.i0_A, "F0_N": op.F0_N, "operating_point_origin": op.origin,
             "tau_s": self.tau_s, "resistance_ohm": self.resistance_ohm,
-            "k1_H_m": self.parabola_law.k1_H_m, "k2_m": self.parabola_law.k2_m,
+            "k1_H_m": self.parabola_law.k1_H_m, "k2_m": self.parabola_law.k2_m, "physical": self.physical,
             "ki_theory_N_per_A": 2.0 * op.F0_N / op.i0_A, "kz_max_N_per_m": 2.0 * op.F0_N / op.z0_m,
             "uncertainties": dict(self.uncertainties),
             "gap_fits": [dict(g) for g in self.gap_fits],
@@ -265,10 +266,6 @@ def identify_force_field(path, *, z0_m=None, i0_A=None, tau_s=None, resistance_o
         if force <= 0:
             raise DataError(f"{data.name}: the parabola at gap_m = {gap:g} gives F(i0 = {point.i0_A:g} A) = "
                             f"{force:.4g} N <= 0; choose another --i0.")
-    if not (values["kz_N_per_m"] > 0 and values["a_m"] > 0):
-        raise DataError(f"{data.name}: the 1/F(z) parabola gives kz = {values['kz_N_per_m']:.4g} N/m and "
-                        f"a = {values['a_m']:.4g} m; the force does not fall with the gap as the reluctance law "
-                        "needs.")
     uncertainties = _parabola_uncertainties(data, point, L0_H, coefficients)
     point = OperatingPoint(point.z0_m, point.i0_A, values["F0_N"], point.origin)
     gap_fits = []
@@ -287,7 +284,8 @@ def identify_force_field(path, *, z0_m=None, i0_A=None, tau_s=None, resistance_o
         ki_N_per_A=values["ki_N_per_A"], kz_N_per_m=values["kz_N_per_m"], a_m=values["a_m"],
         delta_L_max_H=values["delta_L_max_H"], gamma=None if L0_H is None else values["gamma"],
         uncertainties=uncertainties, gap_fits=tuple(gap_fits), inverse_force_fit=tuple(float(v) for v in inverse_fit),
-        direct=direct, rms_parabola_law_N=float(np.sqrt(np.mean(residual**2))), data=data)
+        direct=direct, rms_parabola_law_N=float(np.sqrt(np.mean(residual**2))),
+        physical=bool(values["kz_N_per_m"] > 0 and values["a_m"] > 0), data=data)
 
 
 def _parabola_uncertainties(data, point, L0_H, coefficients):

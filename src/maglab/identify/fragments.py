@@ -31,6 +31,10 @@ def _force_field(result, estimator="parabolas"):
                             f"{direct.k2_m:.4g} m; a reluctance law needs both > 0 (use --fragment-from parabolas).")
         k1, k2, detail = direct.k1_H_m, direct.k2_m, "direct least-squares fit of the reluctance law"
     else:
+        if not result.physical:
+            raise DataError(f"{result.file}: Mudry's method gives kz = {result.kz_N_per_m:.4g} N/m, a = "
+                            f"{result.a_m:.4g} m at z0 = {result.operating_point.z0_m:g} m; a reluctance law needs "
+                            "both > 0 (choose another --z0).")
         law = result.parabola_law
         k1, k2, detail = law.k1_H_m, law.k2_m, "Mudry's parabola method, k1 = a Delta L_max, k2 = a"
     magnet = {"law": "reluctance", "k1_H_m": k1, "k2_m": k2}

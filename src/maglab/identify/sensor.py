@@ -105,9 +105,9 @@ class SensorResult:
 
 
 def _check_monotonic(table, order):
-    z = table["gap_m"][order]
-    v = table["sensor_V"][order]
-    lines = table.lines[order]
+    z = table["gap_m"][order].tolist()
+    v = table["sensor_V"][order].tolist()
+    lines = table.lines[order].tolist()
     same = np.flatnonzero(np.diff(z) == 0)
     if same.size:
         k = same[0] + 1

@@ -17,7 +17,8 @@ def _csv(header_comment, columns, rows):
 
 def force_field_csv(k1_H_m, k2_m, *, gaps_m=(0.012, 0.017, 0.022), ball_kg=0.0125, load_kg=0.0042,
                     n_loads=6, gravity_m_per_s2=9.81, noise_N=0.0, seed=0):
-    """Lift-off points of F = k1 i^2/(2 (k2+z)^2): currents exact for the loads, forces with noise sd ``noise_N``."""
+    """Lift-off points of F = k1 i^2/(2 (k2+z)^2): currents exact for the loads, forces (weights) plus noise of sd
+    ``noise_N`` (the statistical equivalent of small current errors); origin points (0 A, 0 N) included."""
     rng = np.random.default_rng(seed)
     law = ReluctanceLaw(1.0, k1_H_m, k2_m)
     rows = []
@@ -26,8 +27,7 @@ def force_field_csv(k1_H_m, k2_m, *, gaps_m=(0.012, 0.017, 0.022), ball_kg=0.012
         for n in range(n_loads):
             weight = (ball_kg + n * load_kg) * gravity_m_per_s2
             current = float(law.current_for_force(weight, gap))
-            noisy = weight + noise_N * rng.standard_normal() if n else weight  # bare ball: its weight
-            rows.append((gap, n, current, noisy))
+            rows.append((gap, n, current, weight + noise_N * rng.standard_normal()))
     comment = (f"maglab.identify.synthetic.force_field_csv(k1_H_m={k1_H_m:g}, k2_m={k2_m:g}, ball_kg={ball_kg:g}, "
                f"load_kg={load_kg:g}, noise_N={noise_N:g}, seed={seed})")
     return _csv(comment, ("gap_m", "n_masses", "current_A", "force_N"), rows)
