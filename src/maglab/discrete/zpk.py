@@ -6,20 +6,20 @@ import scipy.linalg
 
 from maglab.discrete.pairing import clean_roots
 from maglab.errors import AnalysisError, DiscretizationError
-from maglab.lti.zpk import as_zpk
+from maglab.lti.zpk import Zpk, as_zpk
 
 
 def continuous_zpk(controller):
-    """(zeros, poles, gain) of a proper continuous SISO controller (TransferFunction, StateSpace or number).
+    """(zeros, poles, gain) of a proper continuous SISO controller (TransferFunction, StateSpace, Zpk, number).
 
     The gain is the high-frequency coefficient k in C(s) = k prod(s - z)/prod(s - p); multiple roots split
     by the polynomial root finder are merged back (:func:`clean_roots`).
     """
     if isinstance(controller, bool) or not isinstance(
-            controller, (int, float, control.TransferFunction, control.StateSpace)):
+            controller, (int, float, control.TransferFunction, control.StateSpace, Zpk)):
         raise DiscretizationError(
             f"The 'controller' parameter of discretize must be a python-control TransferFunction or "
-            f"StateSpace. Got {type(controller).__name__} instead.")
+            f"StateSpace (or a maglab.lti Zpk). Got {type(controller).__name__} instead.")
     if isinstance(controller, (control.TransferFunction, control.StateSpace)):
         if controller.ninputs != 1 or controller.noutputs != 1:
             raise DiscretizationError(

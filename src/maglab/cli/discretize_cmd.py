@@ -1,0 +1,126 @@
+"""``maglab discretize``: a controller -> difference equations (sections, limiters), the sampling rule, the
+sampled loop's metrics, coefficient sensitivity, and exports (JSON coefficients, C source, text)."""
+
+import math
+import sys
+import warnings
+from pathlib import Path
+
+from maglab.cli.common import add_json_flag, emit, write_text_atomic
+from maglab.discrete import METHODS, SamplingRuleWarning, check_sampling_rule, discretize
+from maglab.discrete.export import c_source, coefficients_json, difference_equations_text
+from maglab.discrete.loop import analyze_discrete_loop
+from maglab.discrete.sensitivity import coefficient_sensitivity
+from maglab.errors import DiscretizationError
+from maglab.lti.expr import parse_zpk
+
+DESIGNS = ("thesis-4.84", "thesis-4.88")
+
+
+def _controller_and_plant(args):
+    plant = None
+    if args.design:
+        from maglab.design.thesis import thesis_controller, thesis_plant
+
+        controller = thesis_controller(args.design.split("-", 1)[1])
+        plant = thesis_plant(6)
+    else:
+        controller = parse_zpk(args.controller)
+    if args.plant:
+        plant = parse_zpk(args.plant)
+    elif args.rig:
+        from maglab.plant import linearize
+        from maglab.rig import load_rig
+
+        plant = linearize(load_rig(args.rig), args.z0).tf
+    return controller, plant
+
+
+def _fmt(value, spec=".4g", unit=""):
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    return f"{value:{spec}}{unit}"
+
+
+def _render(result):
+    lines = [result["sampling"]["message"], ""]
+    lines.append(result["difference_equations"].rstrip())
+    sens = result["sensitivity"]
+    lines += ["", f"float32 coefficients: worst pole shift {_fmt(sens['worst_relative_shift_s'], '.3g')} (relative, "
+                  f"in s), DC gain change {_fmt(sens['dc_gain_relative_change'], '.3g')}; one direct-form polynomial "
+                  f"instead: {_fmt(sens['direct_form_worst_relative_shift_s'], '.3g')}"]
+    loop = result.get("loop")
+    if loop:
+        f, st = loop["frequency"], loop["step"]
+        margins = ", ".join(f"{m['db']:.2f} dB at {m['w_rad_s']:.4g} rad/s" for m in f["gain_margins"])
+        lines += ["", f"sampled loop (ZOH plant, {loop['delay_samples']} sample(s) delay): "
+                      f"{'stable' if loop['stable'] else 'UNSTABLE'}, max |z| = {loop['max_pole_magnitude']:.6g}",
+                  f"  PM {_fmt(f['phase_margin_deg'], '.2f', ' deg')} at {_fmt(f['w_c_rad_s'], '.4g', ' rad/s')}; "
+                  f"gain margins: {margins or 'none'}; Ms {_fmt(f['Ms_db'], '.2f', ' dB')}",
+                  f"  step (samples): settling {_fmt(st['settling_time_s'], '.4g', ' s')}, overshoot "
+                  f"{_fmt(st['overshoot_pct'], '.3g', ' %')}, final value {_fmt(st['final_value'], '.4g')}"]
+    for path in result.get("written", []):
+        lines.append(f"wrote {path}")
+    return "\n".join(lines)
+
+
+def _run(args):
+    if (args.controller is None) == (args.design is None):
+        raise DiscretizationError("Give exactly one of --controller EXPR or --design NAME.")
+    if args.period is None or not math.isfinite(args.period) or args.period <= 0:
+        raise DiscretizationError(f"The '--period' option must be a finite number of seconds > 0. "
+                                  f"Got {args.period!r} instead.")
+    controller, plant = _controller_and_plant(args)
+    limits = None if args.limits is None else tuple(args.limits)
+    rule = check_sampling_rule(controller, args.period)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SamplingRuleWarning)  # reported below, with the numbers
+        deq = discretize(controller, args.period, method=args.method, prewarp_rad_s=args.prewarp,
+                         sections=not args.packed, limits=limits)
+    if not rule.ok:
+        sys.stderr.write(f"maglab: warning: {rule.message}\n")
+    result = {"method": args.method, "prewarp_rad_s": args.prewarp, "sampling": rule.to_dict(),
+              "difference_equation": deq.to_dict(), "difference_equations": difference_equations_text(deq),
+              "sensitivity": coefficient_sensitivity(deq).to_dict()}
+    if plant is not None:
+        loop = analyze_discrete_loop(deq, plant, delay_samples=args.delay_samples)
+        if not loop.stable:
+            worst = max(loop.closed_loop_poles_z, key=abs)
+            raise DiscretizationError(
+                f"The sampled loop is unstable at T = {args.period:g} s with method {args.method!r}: closed-loop "
+                f"pole at z = {worst.real:.6g}{worst.imag:+.6g}j, |z| = {abs(worst):.6g} > 1 ({rule.message}).")
+        result["loop"] = loop.to_dict()
+    if args.c_out:
+        files = c_source(deq, args.name)
+        files[f"{args.name}.json"] = coefficients_json(deq, method=args.method, prewarp_rad_s=args.prewarp)
+        files[f"{args.name}.txt"] = result["difference_equations"]
+        out = Path(args.c_out)
+        if out.exists() and not out.is_dir():
+            raise DiscretizationError(f"The '--c-out' option must be a directory. Got the file {str(out)!r}.")
+        for filename, text in files.items():
+            write_text_atomic(out / filename, text)
+        result["written"] = [str(out / f) for f in files]
+    emit(args, result, _render)
+
+
+def register(subparsers):
+    """Add ``maglab discretize``."""
+    parser = subparsers.add_parser("discretize", help="discretize a controller into difference equations")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--controller", metavar="EXPR", help="continuous controller C(s); write --controller=EXPR when EXPR starts with a minus sign, e.g. --controller='-20*(1+s/3)/(1+s/300)'")
+    source.add_argument("--design", choices=DESIGNS, help="a bundled design (its plant is used for the loop)")
+    parser.add_argument("--period", type=float, metavar="S", help="sampling period in seconds")
+    parser.add_argument("--method", choices=METHODS, default="tustin", help="discretization method (default tustin)")
+    parser.add_argument("--prewarp", type=float, metavar="W", help="Tustin prewarping frequency (rad/s)")
+    parser.add_argument("--packed", action="store_true",
+                        help="pack real poles two by two into biquads (default: one section per real pole)")
+    parser.add_argument("--limits", type=float, nargs=2, metavar=("UMIN", "UMAX"),
+                        help="limit the controller output u (applied on the last section)")
+    parser.add_argument("--plant", metavar="EXPR", help="plant P(s) for the sampled-loop analysis")
+    parser.add_argument("--rig", help="linearize this rig (bundled name or TOML) for the sampled-loop analysis")
+    parser.add_argument("--z0", type=float, metavar="METRES", help="operating gap for --rig (default: the rig's)")
+    parser.add_argument("--delay-samples", type=int, default=0, help="computation delay in samples (default 0)")
+    parser.add_argument("--c-out", metavar="DIR", help="write NAME.h, NAME.c, NAME.json and NAME.txt to DIR")
+    parser.add_argument("--name", default="maglab_controller", help="C identifier prefix (default maglab_controller)")
+    add_json_flag(parser)
+    parser.set_defaults(handler=_run)
