@@ -25,8 +25,8 @@ D_COAX_D, D_BALL_D, D_U0, D_ANTI_WINDUP, D_GAIN = 7, 8, 9, 10, 11
 N_DIGITAL = 12
 # Columns of the per-sample record.
 (R_T, R_REF, R_Z, R_V, R_I, R_DRV_OUT, R_U_IN, R_SENSOR, R_ZMEAS, R_ERR, R_UCTRL, R_FDIST, R_MASS,
- R_SAT_DRIVER, R_SAT_DAC, R_LIMITER, R_CONTACT) = range(17)
-N_RECORD = 17
+ R_SAT_DRIVER, R_SAT_DAC, R_SAT_ADC, R_LIMITER, R_CONTACT) = range(18)
+N_RECORD = 18
 
 
 @njit(cache=True)
@@ -163,7 +163,8 @@ def digital_step(k, x, reference_m, noise, dig, bp, slopes, intercepts, b, a, lo
     rec[R_ERR] = err
     rec[R_UCTRL] = u_ctrl
     rec[R_U_IN] = u_held
-    rec[R_SAT_DAC] = 1.0 if (dac_clipped or clipped) else 0.0
+    rec[R_SAT_DAC] = 1.0 if dac_clipped else 0.0
+    rec[R_SAT_ADC] = 1.0 if clipped else 0.0
     rec[R_LIMITER] = 1.0 if limited else 0.0
     return u_held
 

@@ -1,0 +1,79 @@
+"""``maglab simulate SCENARIO [--json] [--out DIR]``: run a scenario on the nonlinear digital twin."""
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from maglab.cli.common import add_json_flag, dumps, emit, write_text_atomic
+from maglab.sim.output import parquet_bytes, png_bytes, series_csv_text
+from maglab.sim.scenario import bundled_scenario_names
+from maglab.sim.simulator import simulate
+
+
+def _write_bytes_atomic(path, data):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _fmt(value, scale=1.0, unit="", digits=4):
+    return "n/a" if value is None else f"{value * scale:.{digits}g}{unit}"
+
+
+def _render(result):
+    m = result["metrics"]
+    lines = [
+        f"scenario {result['scenario']} on rig {result['rig']}: T = {result['period_s'] * 1e3:g} ms, "
+        f"{result['duration_s']:g} s, {result['n_substeps']} RK4 substeps/sample"
+        f"{'' if result['compiled'] else ' (Python path)'}",
+        f"step {_fmt(m['step_m'], 1e3, ' mm')} at {m['step_time_s']:g} s: settling (2 %) "
+        f"{_fmt(m['settling_time_2pct_s'], 1e3, ' ms')}, (5 %) {_fmt(m['settling_time_5pct_s'], 1e3, ' ms')}, "
+        f"overshoot {_fmt(m['overshoot_pct'], 1, ' %', 3)}, static error {_fmt(m['static_error_m'], 1e6, ' um')}",
+        f"coil voltage peak {_fmt(m['peak_coil_voltage_V'], 1, ' V')}, RMS {_fmt(m['rms_coil_voltage_V'], 1, ' V')}; "
+        f"current peak {_fmt(m['peak_current_A'], 1, ' A')}, RMS {_fmt(m['rms_current_A'], 1, ' A')}; "
+        f"controller output RMS {_fmt(m['rms_control_V'], 1, ' V')}",
+        f"time in saturation: driver {m['driver_saturation_s']:g} s, DAC {m['dac_saturation_s']:g} s, "
+        f"ADC {m['adc_clipping_s']:g} s; limiters active {m['limiter_active_s']:g} s",
+        "ball levitated throughout" if m["levitated"] else
+        f"ball hit the {m['hit_stop']} at {_fmt(m['first_contact_s'], 1, ' s')}",
+    ]
+    if result.get("outputs"):
+        lines.append("wrote " + ", ".join(result["outputs"]))
+    return "\n".join(lines)
+
+
+def _run(args):
+    result = simulate(args.scenario)
+    for message in result.warnings:
+        sys.stderr.write(f"maglab: warning: {message}\n")
+    data = result.to_dict()
+    if args.out:
+        out = Path(args.out)
+        contents = {"series.csv": series_csv_text(result).encode(), "trajectory.png": png_bytes(result)}
+        parquet = parquet_bytes(result)
+        if parquet is not None:
+            contents["series.parquet"] = parquet
+        data["outputs"] = [str(out / name) for name in ("metrics.json", *contents)]
+        for name, payload in contents.items():
+            _write_bytes_atomic(out / name, payload)
+        write_text_atomic(out / "metrics.json", dumps(result.to_dict()) + "\n")
+    emit(args, data, _render)
+
+
+def register(subparsers):
+    """Add ``maglab simulate``."""
+    parser = subparsers.add_parser(
+        "simulate", help="run a scenario on the nonlinear digital twin",
+        description="Run a scenario (TOML path, or a bundled name: " + ", ".join(bundled_scenario_names()) + ").")
+    parser.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or bundled scenario name")
+    parser.add_argument("--out", metavar="DIR", help="write series.csv, metrics.json, trajectory.png "
+                                                     "(and series.parquet if pyarrow is installed) into DIR")
+    add_json_flag(parser)
+    parser.set_defaults(handler=_run)
