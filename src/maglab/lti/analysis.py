@@ -11,7 +11,7 @@ from maglab.lti.frequency import FrequencyMetrics, frequency_metrics
 from maglab.lti.loop import Loop
 from maglab.lti.norms import h2_energy, h2_norm, peak_gain
 from maglab.lti.nyquist import NyquistStability, nyquist_stability
-from maglab.lti.step import StepMetrics, step_metrics
+from maglab.lti.step import StepMetrics, StepPeak, step_metrics, step_peak_abs
 from maglab.lti.zpk import as_zpk, feedback_poles
 
 
@@ -38,7 +38,7 @@ class LoopAnalysis:
     closed_loop_poles: tuple
     nyquist: NyquistStability
     step: StepMetrics
-    control_step: StepMetrics | None
+    control_effort: StepPeak | None
     margins: FrequencyMetrics
     controller: ControllerNorms | None
 
@@ -50,7 +50,7 @@ class LoopAnalysis:
             "closed_loop_poles": [complex(p) for p in self.closed_loop_poles],
             "nyquist": self.nyquist.to_dict(),
             "step": self.step.to_dict(),
-            "control_step": self.control_step.to_dict() if self.control_step is not None else None,
+            "control_effort": self.control_effort.to_dict() if self.control_effort is not None else None,
             "margins": margins,
             "controller": self.controller.to_dict() if self.controller is not None else None,
         }
@@ -71,11 +71,12 @@ def analyze(loop, band=0.02):
     nyq = nyquist_stability(loop.J_zpk)
     margins = frequency_metrics(loop.J_zpk)
     step = step_metrics(loop.reference_to_output_zpk(), band)
-    control_step = None
+    effort = None
     norms = None
     if loop.controller_zpk is not None:
         norms = controller_norms(loop.controller_zpk)
-        if loop.controller_zpk.is_proper:
-            control_step = step_metrics(loop.reference_to_control_zpk(), band)
+        u_over_r = loop.reference_to_control_zpk()
+        if u_over_r.is_proper:
+            effort = step_peak_abs(u_over_r)
     return LoopAnalysis(closed_loop_stable=nyq.stable, closed_loop_poles=tuple(feedback_poles(loop.J_zpk)), nyquist=nyq,
-                        step=step, control_step=control_step, margins=margins, controller=norms)
+                        step=step, control_effort=effort, margins=margins, controller=norms)

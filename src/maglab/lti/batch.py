@@ -24,11 +24,11 @@ import scipy.linalg
 
 from maglab.errors import AnalysisError
 
-_BISECT_ITERS = 34
-_GOLDEN_ITERS = 34
+_ROOT_ITERS = 16
+_GOLDEN_ITERS = 22
 _ENVELOPE_TOL = 1e-4          # the time grid ends where the modal envelope is below this fraction of |y_final|
 _REPEATED_POLES_REL = 1e-6    # relative pole separation under which residues are not trusted
-_POINTS_PER_DECADE = 30
+_POINTS_PER_DECADE = 24
 _SAMPLES_PER_PERIOD = 20
 
 
@@ -255,13 +255,25 @@ class _Response:
 
 
 def _bisect(fun, lo, hi, f_lo):
-    """Vectorized bisection of ``fun`` on brackets [lo, hi] whose left values ``f_lo`` have the other sign."""
-    for _ in range(_BISECT_ITERS):
-        mid = 0.5 * (lo + hi)
-        f_mid = fun(mid)
-        left = np.sign(f_mid) == np.sign(f_lo)
-        lo, f_lo, hi = np.where(left, mid, lo), np.where(left, f_mid, f_lo), np.where(left, hi, mid)
-    return 0.5 * (lo + hi)
+    """Vectorized root of ``fun`` in brackets [lo, hi] (``f_lo`` = fun(lo), of the other sign than fun(hi)).
+
+    Illinois (modified regula falsi): stays inside the bracket and converges superlinearly.
+    """
+    f_hi = fun(hi)
+    x = 0.5 * (lo + hi)
+    side = np.zeros(lo.shape)
+    for _ in range(_ROOT_ITERS):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            x = np.where(f_hi != f_lo, (lo * f_hi - hi * f_lo) / (f_hi - f_lo), 0.5 * (lo + hi))
+        x = np.where(np.isfinite(x) & (x >= np.minimum(lo, hi)) & (x <= np.maximum(lo, hi)), x, 0.5 * (lo + hi))
+        f_x = fun(x)
+        left = np.sign(f_x) == np.sign(f_lo)
+        f_hi = np.where(left & (side == 1), 0.5 * f_hi, f_hi)
+        f_lo = np.where(~left & (side == -1), 0.5 * f_lo, f_lo)
+        lo, f_lo = np.where(left, x, lo), np.where(left, f_x, f_lo)
+        hi, f_hi = np.where(left, hi, x), np.where(left, f_hi, f_x)
+        side = np.where(left, 1, -1)
+    return x
 
 
 def _golden_max(fun, lo, hi):
@@ -432,7 +444,7 @@ def _frequency_metrics(freq, jn, jd, cn, cd, cl_poles):
     mags = np.abs(cl_poles)
     low = np.fmin(low, np.min(np.where(mags > 0, mags, np.inf), axis=1, initial=np.inf))
     high = np.fmax(high, np.max(mags, axis=1, initial=0.0))
-    log_lo, log_hi = np.log(low) - 3 * np.log(10.0), np.log(high) + 3 * np.log(10.0)
+    log_lo, log_hi = np.log(low) - 2 * np.log(10.0), np.log(high) + 2 * np.log(10.0)
     k = int(np.ceil(_POINTS_PER_DECADE * np.max(log_hi - log_lo) / np.log(10.0))) + 1
     x = log_lo[:, None] + (log_hi - log_lo)[:, None] * np.linspace(0.0, 1.0, k)[None, :]
     loop, ctrl = freq.loop_controller(rows_all, np.exp(x))
@@ -478,9 +490,11 @@ def _frequency_metrics(freq, jn, jd, cn, cd, cl_poles):
         j_ends = (jn[:, -1] / jd[:, -1], _lead_ratio(jn, jd))
         c_ends = np.fmax(np.nan_to_num(np.abs(cn[:, -1] / cd[:, -1]), nan=0.0, posinf=np.inf),
                          np.nan_to_num(np.abs(_lead_ratio(cn, cd)), nan=0.0, posinf=np.inf))
-    for name, mag in (("ms", _s_mag), ("mt", _t_mag)):
-        fun = lambda xx, f=mag: f(freq.loop(rows_all, np.exp(xx)[:, None])[:, 0])  # noqa: E731
-        _, peak = _refine_peak(fun, x, mag(loop))
+    s_abs = 1.0 / np.abs(1.0 + loop)
+    for name, values, mag, plain in (("ms", s_abs, _s_mag, lambda v: 1.0 / np.abs(1.0 + v)),
+                                     ("mt", s_abs * np.abs(loop), _t_mag, lambda v: np.abs(v / (1.0 + v)))):
+        fun = lambda xx, f=plain: f(freq.loop(rows_all, np.exp(xx)[:, None])[:, 0])  # noqa: E731
+        _, peak = _refine_peak(fun, x, values)
         out[name] = np.fmax(peak, np.fmax(mag(j_ends[0]), mag(j_ends[1])))
     fun = lambda xx: np.abs(freq.loop_controller(rows_all, np.exp(xx)[:, None])[1][:, 0])  # noqa: E731
     _, peak = _refine_peak(fun, x, np.abs(ctrl))

@@ -152,6 +152,45 @@ def step_metrics(sys, band=0.02):
     return _metrics_from_samples(response, t, dev, final, band, horizon)
 
 
+@dataclass(frozen=True)
+class StepPeak:
+    """Largest |y(t)| of a unit-step response (e.g. the controller output), its time and the final value."""
+
+    stable: bool
+    peak_abs: float | None = None
+    peak_time_s: float | None = None
+    final_value: float | None = None
+
+    def to_dict(self):
+        return asdict(self)
+
+
+def step_peak_abs(sys):
+    """Largest |y(t)| over t >= 0 of the unit-step response of a stable ``sys``, refined between grid points."""
+    zpk_ = as_zpk(sys)
+    if not zpk_.is_proper:
+        raise AnalysisError("The step response of an improper system contains impulses; its peak is infinite.")
+    if np.any(_on_axis(zpk_.poles)) or np.any(zpk_.poles.real > 0):
+        return StepPeak(False)
+    if zpk_.gain == 0 or len(zpk_.poles) == 0:
+        return StepPeak(True, abs(float(zpk_.gain)), 0.0, float(zpk_.gain))
+    response = _StepResponse(*to_ss_arrays(zpk_))
+    horizon, t = response.horizon_and_grid(0.02)
+    if not response.modal:
+        t = _uniformize(t, horizon)
+    y = np.abs(response.deviation_on_grid(t) + response.final)
+    k = int(np.argmax(y))
+    peak, at = float(y[k]), float(t[k])
+    if 0 < k < len(t) - 1:
+        res = scipy.optimize.minimize_scalar(lambda x: -abs(float(response.deviation(np.array([x]))[0])
+                                                            + response.final),
+                                             bounds=(t[k - 1], t[k + 1]), method="bounded",
+                                             options={"xatol": 1e-14 * t[k + 1]})
+        if -res.fun > peak:
+            peak, at = float(-res.fun), float(res.x)
+    return StepPeak(True, peak, at, response.final)
+
+
 def _static_metrics(gain, band):
     if gain == 0:
         return StepMetrics(True, band, final_value=0.0, steady_state_error=1.0,
