@@ -25,8 +25,8 @@ D_COAX_D, D_BALL_D, D_U0, D_ANTI_WINDUP, D_GAIN = 7, 8, 9, 10, 11
 N_DIGITAL = 12
 # Columns of the per-sample record.
 (R_T, R_REF, R_Z, R_V, R_I, R_DRV_OUT, R_U_IN, R_SENSOR, R_ZMEAS, R_ERR, R_UCTRL, R_FDIST, R_MASS,
- R_SAT_DRIVER, R_SAT_DAC, R_SAT_ADC, R_LIMITER, R_CONTACT) = range(18)
-N_RECORD = 18
+ R_SAT_DRIVER, R_SAT_DAC, R_SAT_ADC, R_LIMITER, R_CONTACT, R_U_FILT, R_SENSOR_ANALOG) = range(20)
+N_RECORD = 20
 
 
 @njit(cache=True)
@@ -193,6 +193,8 @@ def run_loop(x, reference_m, force_N, mass_kg, noise, p, dig, bp, slopes, interc
         rec[R_Z] = x[0]
         rec[R_V] = x[1]
         rec[R_I] = x[2]
+        rec[R_U_FILT] = x[3]
+        rec[R_SENSOR_ANALOG] = x[4]
         rec[R_DRV_OUT] = out
         rec[R_FDIST] = force_N[k]
         rec[R_MASS] = mass_kg[k]

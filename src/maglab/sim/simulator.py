@@ -21,6 +21,7 @@ def series_columns(sensor_unit, voltage_driver):
         ("current_A", K.R_I), (drive, K.R_DRV_OUT), ("driver_input_V", K.R_U_IN),
         (f"sensor_output_{sensor_unit}", K.R_SENSOR), ("measured_gap_m", K.R_ZMEAS), ("error_m", K.R_ERR),
         ("control_V", K.R_UCTRL), ("force_disturbance_N", K.R_FDIST), ("moving_mass_kg", K.R_MASS),
+        ("driver_input_filtered_V", K.R_U_FILT), (f"sensor_analog_{sensor_unit}", K.R_SENSOR_ANALOG),
         ("driver_saturated", K.R_SAT_DRIVER), ("dac_saturated", K.R_SAT_DAC), ("adc_clipped", K.R_SAT_ADC),
         ("limiter_active", K.R_LIMITER), ("contact", K.R_CONTACT),
     ]
