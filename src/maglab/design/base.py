@@ -10,6 +10,7 @@ import control
 import numpy as np
 
 from maglab.errors import DesignError
+from maglab.lti import Loop, analyze
 from maglab.validate import check_real
 
 OWNER = "the design"
@@ -134,9 +135,7 @@ class Design:
 
 def analyze_loop(plant, controller, prefilter=None):
     """The :class:`maglab.lti.LoopAnalysis` of the unity negative-feedback loop (prefilter on the reference)."""
-    from maglab import lti  # design sits above lti; imported here to keep `maglab.design` importable on its own
-
-    return lti.analyze(lti.Loop(plant=plant, controller=controller, prefilter=prefilter))
+    return analyze(Loop(plant=plant, controller=controller, prefilter=prefilter))
 
 
 def make_design(name, plant, controller, spec, parameters, prefilter=None, notes=(), analyze=True,

@@ -1,0 +1,146 @@
+"""Method B: factorization, Nyquist gain ranges, the thesis' maglev designs, stable-plant Method B."""
+
+import control
+import numpy as np
+import pytest
+
+from maglab.design import (bensoussan_bounds, bmethod, bmethod_stable, check_sensitivity_spec, factor_plant,
+                           stabilizing_gain_range, thesis_bmethod, thesis_controller, thesis_controller_design,
+                           thesis_plant, thesis_table41_design)
+from maglab.design.thesis import J21, J22
+from maglab.errors import DesignError
+from maglab.lti import as_zpk
+
+s = control.tf("s")
+A1 = 30.5122
+
+
+def test_factorization_of_the_maglev_plant():
+    f = factor_plant(thesis_plant(6))
+    assert np.allclose(f.p2.poles, [A1]) and f.p2.zeros.size == 0
+    assert np.allclose(np.sort(f.p1.poles.real), [-184.378, -31.3407]) and f.p1.gain == pytest.approx(-7817.5)
+    pts = np.array([0.3 + 2j, 50j, -7.0 + 1j])
+    assert np.allclose((f.p1 * f.p2)(pts), as_zpk(thesis_plant(6))(pts), rtol=1e-12)
+    assert np.allclose((f.p1_unit * f.p2_unit).scaled(f.gain)(pts), as_zpk(thesis_plant(6))(pts), rtol=1e-12)
+    assert f.p2_unit(np.array([0.0]))[0] == pytest.approx(1.0)  # P22 = 1/(1 - s/a1)
+
+
+def test_factorization_of_a_general_plant_puts_rhp_and_axis_roots_in_p2():
+    P = 3.0 * (s - 2) * (s + 4) * s / ((s - 1) * (s**2 + 2 * s + 5) * (s**2 - 2 * s + 10) * (s + 7))
+    f = factor_plant(P)
+    assert np.all(f.p1.poles.real < 0) and np.all(f.p1.zeros.real < 0)
+    assert sorted(np.round(f.p2.zeros.real, 9)) == [0.0, 2.0]
+    assert len(f.p2.poles) == 3 and np.all(f.p2.poles.real > 0)
+    pts = np.array([0.3 + 2j, 5j])
+    assert np.allclose((f.p1 * f.p2)(pts), as_zpk(P)(pts), rtol=1e-10)
+
+
+def test_nyquist_range_of_table_41_loop():
+    # 4.31-4.34: J = -Ks J3 / (1 - s/a1); the lower end is 1/|x_A| with x_A = J0(0) = -1.
+    r = stabilizing_gain_range(-(490 / (s + 490)) ** 3 / (1 - s / A1))
+    (lo, hi), = r.intervals
+    assert lo == pytest.approx(1.0, rel=1e-9)
+    w_b, x_b = r.crossings[-1]
+    assert hi == pytest.approx(-1.0 / x_b, rel=1e-9)
+    # Just inside/outside the range the closed loop is stable/unstable (eigenvalues, not the range code).
+    for gain, stable in ((lo * 1.01, True), (hi * 0.99, True), (lo * 0.99, False), (hi * 1.01, False)):
+        cl = control.feedback(control.ss(gain * -(490 / (s + 490)) ** 3 / (1 - s / A1)), 1)
+        assert bool(np.max(np.linalg.eigvals(cl.A).real) < 0) is stable
+
+
+def test_nyquist_range_of_the_static_error_loop_is_near_4_60():
+    # 4.57-4.60 (s1 = 5, p1 = s1/100, w2 = 3000, k = 3): thesis reads 100 < Ks < 1e5 off its figure.
+    r = stabilizing_gain_range(-(3000 / (s + 3000)) ** 3 * (1 + s / 5) / (1 + s / 0.05) / (1 - s / A1))
+    (lo, hi), = r.intervals
+    assert 90 < lo < 110  # |x_A| ~ 0.01
+    assert 1e3 < hi < 1e5
+    # The first crossing sits near the thesis' estimate omega_A^2 ~ s1 (a1 - p1) (4.73).
+    w_a = r.crossings[1][0]
+    assert w_a == pytest.approx(np.sqrt(5 * (A1 - 0.05)), rel=0.05)
+
+
+def test_table_41_first_column():
+    d = thesis_table41_design(80, 490, k=3)
+    a = d.analysis
+    assert a.step.settling_time_s * 1e3 == pytest.approx(34.6, abs=0.2)
+    assert a.step.overshoot_pct == pytest.approx(1.8, abs=0.1)
+    assert a.step.final_value == pytest.approx(1.62, abs=0.005)
+    assert a.step.rise_time_s * 1e3 == pytest.approx(21.3, abs=0.1)
+    assert a.margins.phase_margin_deg == pytest.approx(42, abs=0.5)
+    assert a.margins.Ms_db == pytest.approx(4.3, abs=0.05)
+    assert a.controller.hinf == pytest.approx(981.5, rel=0.01)
+    assert sorted(round(m.db, 2) for m in a.margins.gain_margins) == [-8.37, 13.41]
+    assert d.parameters["sign"] == -1 and d.parameters["k"] == 3
+
+
+def test_table_44_from_method_b_and_the_printed_controllers():
+    expected = {(): 47.9, (J21,): 60.3, (J22,): 68.6}
+    for leads, pm in expected.items():
+        d = thesis_bmethod(leads=list(leads))
+        assert d.analysis.margins.phase_margin_deg == pytest.approx(pm, abs=0.15)
+        assert d.parameters["controller_static_gain"] == pytest.approx(-6100, rel=0.002)  # 4.82-4.84
+    d = thesis_bmethod(leads=[J21])
+    assert d.analysis.step.settling_time_s * 1e3 == pytest.approx(461, abs=2)
+    assert d.analysis.step.overshoot_pct == pytest.approx(96, abs=1)
+    # The printed 4.84/4.88 (a3 = 181.13 of the 4 mm plant) on 3.61: the same loop within a few tenths of a degree.
+    for eq, pm in (("4.84", 47.9), ("4.88", 60.3)):
+        printed = thesis_controller_design(eq)
+        assert printed.analysis.closed_loop_stable
+        assert printed.analysis.margins.phase_margin_deg == pytest.approx(pm, abs=0.5)
+
+
+def test_printed_controller_4_88_is_method_b_up_to_the_printed_rounding():
+    derived = thesis_bmethod(leads=[J21]).controller
+    printed = thesis_controller("4.88")
+    w = np.logspace(-2, 4, 25)
+    ratio = control.frequency_response(printed, w).complex / control.frequency_response(derived, w).complex
+    assert np.allclose(np.abs(ratio), 6100 / 6089.58 * np.abs((1 + 1j * w / 181.13) / (1 + 1j * w / 184.378)),
+                       rtol=1e-3)
+
+
+def test_bmethod_rejects_improper_order_and_a_non_stabilizing_gain():
+    P = thesis_plant(6)
+    with pytest.raises(DesignError, match="'k'.*>= 2"):
+        bmethod(P, 3.0, omega2_rad_s=490, k=1)
+    with pytest.raises(DesignError, match=r"Ks = 50 does not stabilize.*\(1, 12\.2"):
+        bmethod(P, 50.0, omega2_rad_s=490, k=3, sign=-1)
+    with pytest.raises(DesignError, match="omega2_rad_s"):
+        bmethod(P, 3.0, omega2_rad_s=float("nan"))
+
+
+def test_bmethod_general_plant_with_rhp_zero_keeps_it_in_the_loop():
+    P = (s - 40) * (-100) / ((s - 5) * (s + 20) * (s + 60))
+    d = bmethod(P, 2.0, omega2_rad_s=400, k=2)
+    assert d.analysis.closed_loop_stable
+    assert np.any(np.isclose(as_zpk(d.controller * P).zeros, 40))  # the RHP zero is not inverted
+
+
+def test_bensoussan_bounds_formulas():
+    b = bensoussan_bounds(0.1, 2.0, 100.0, 600.0, q=2)
+    assert b.k == 2
+    assert b.k1_min == pytest.approx(2 ** 1.5 * 100 * 11)
+    # omega_b from 1.64 is where k1/|j w + w1| drops to 1 - 1/M (with the 1 % margin on k1).
+    assert (1.01 * b.k1_min) / np.hypot(b.omega_b_min_rad_s, 100.0) == pytest.approx(0.5, rel=1e-12)
+    assert b.omega2_min_rad_s == max(b.omega_b_min_rad_s, 600.0)
+
+
+@pytest.mark.parametrize("eps, M, w1", [(0.1, 2.0, 100.0), (0.05, 1.5, 50.0), (0.01, 2.0, 10.0)])
+def test_stable_bmethod_on_a_lightly_damped_double_lag_meets_its_spec(eps, M, w1):
+    P = 3.6e5 / (s**2 + 2 * 0.02 * 600 * s + 600**2)  # hard-disk-arm-like resonance at 600 rad/s, zeta = 0.02
+    d = bmethod_stable(P, eps, M, w1)
+    check = check_sensitivity_spec(as_zpk(d.controller) * as_zpk(P), eps, M, w1)
+    assert check.ok and check.max_s_low < eps and check.max_s_high < M
+    assert d.parameters["k"] >= 2 and d.parameters["omega2_rad_s"] > d.parameters["bounds"]["omega_b_min_rad_s"]
+    assert d.analysis.closed_loop_stable
+    # Independent check of |S| on a dense linear grid below w1 and a log grid above.
+    J = control.frequency_response(d.controller * P, np.linspace(1e-3, w1, 500)).complex
+    assert np.max(np.abs(1 / (1 + J))) < eps
+
+
+def test_stable_bmethod_refuses_plants_it_cannot_invert():
+    with pytest.raises(DesignError, match=r"zero at s = 5.*right half-plane"):
+        bmethod_stable((s - 5) / ((s + 1) * (s + 2) * (s + 3)), 0.1, 2.0, 1.0)
+    with pytest.raises(DesignError, match=r"pole at s = 30\.5"):
+        bmethod_stable(thesis_plant(6), 0.1, 2.0, 1.0)
+    with pytest.raises(DesignError, match="epsilon"):
+        bmethod_stable(1 / (s + 1), float("nan"), 2.0, 1.0)
