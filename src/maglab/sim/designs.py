@@ -26,7 +26,9 @@ def _plant(rig, z0_m):
 
 def design_controller(name, rig, z0_m):
     """The continuous controller (python-control TF) of design ``name`` for ``rig`` at ``z0_m``."""
-    from maglab.design import pd, pid, thesis
+    from maglab.design import thesis
+    from maglab.design.pd import pd_filtered
+    from maglab.design.pid import pid_pole_placement
 
     if name in ("thesis-4.84", "thesis-4.88"):
         return thesis.thesis_controller(name.split("-")[1])
@@ -36,9 +38,9 @@ def design_controller(name, rig, z0_m):
         ks, w2 = TABLE41[name]
         return thesis.thesis_table41_design(ks, w2, 3, plant=_plant(rig, z0_m), analyze=False).controller
     if name == "pd":
-        return pd.pd_filtered(_plant(rig, z0_m), 0.7, PD_OMEGA_N_RAD_S, analyze=False).controller
+        return pd_filtered(_plant(rig, z0_m), 0.7, PD_OMEGA_N_RAD_S, analyze=False).controller
     if name == "pid":
-        return pid.pid_pole_placement(_plant(rig, z0_m), 0.7, PID_OMEGA_N_RAD_S, analyze=False).controller
+        return pid_pole_placement(_plant(rig, z0_m), 0.7, PID_OMEGA_N_RAD_S, analyze=False).controller
     raise ScenarioError(f"The 'controller.design' parameter of Scenario must be one of {', '.join(DESIGN_NAMES)}. "
                         f"Got {name!r} instead.")
 
