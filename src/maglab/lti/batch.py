@@ -26,10 +26,11 @@ from maglab.errors import AnalysisError
 
 _ROOT_ITERS = 16
 _GOLDEN_ITERS = 22
-_ENVELOPE_TOL = 1e-4          # the time grid ends where the modal envelope is below this fraction of |y_final|
+_ENVELOPE_TOL = 1e-3          # the time grid ends where the modal envelope is below this fraction of |y_final|
 _REPEATED_POLES_REL = 1e-6    # relative pole separation under which residues are not trusted
 _POINTS_PER_DECADE = 24
 _SAMPLES_PER_PERIOD = 20
+_OVERSHOOT_FLOOR_PCT = 1e-9  # overshoots at or below this count as 0 (as maglab.lti.step_metrics)
 
 
 @dataclass(frozen=True)
@@ -61,8 +62,8 @@ class BatchMetrics:
 
     Margins: ``gain_margin_lower_db`` is the gain-reduction margin nearest 0 dB (< 0, ``-inf`` if none),
     ``gain_margin_upper_db`` the gain-increase margin nearest 0 dB (> 0, ``inf`` if none), ``gain_margin_db`` the
-    one of them nearest 0 dB (MATLAB's ``margin``); ``phase_margin_deg`` the smallest phase margin over all gain
-    crossings (NaN if ``|J|`` never crosses 1), at ``gain_crossover_rad_per_s``. ``ms``, ``mt``, ``cmax`` are
+    one of them nearest 0 dB (MATLAB's ``margin``); ``phase_margin_deg`` the phase margin smallest in magnitude over
+    all gain crossings (NaN if ``|J|`` never crosses 1), at ``gain_crossover_rad_per_s``. ``ms``, ``mt``, ``cmax`` are
     absolute peaks of ``|S|``, ``|T|``, ``|C|`` (not dB). ``peak_control_per_unit`` is ``max |u(t)|`` for a unit
     reference step (``inf`` if ``C S`` is improper). ``peak_time_s`` is NaN when ``y`` never exceeds ``y_final``.
     """
@@ -177,10 +178,19 @@ class _Modal:
         self.repeated = np.min(off, axis=(1, 2), initial=np.inf) < _REPEATED_POLES_REL * (
             np.max(np.abs(poles), axis=1, initial=0.0) + 1e-300)
 
+        # conjugate pairs (exact from LAPACK for real matrices) are summed as 2 Re(.) of their upper member
+        weight = np.where(poles.imag > 0, 2.0, np.where(poles.imag == 0, 1.0, 0.0))
+        order = np.argsort(-weight, axis=1, kind="stable")
+        keep = int(np.max(np.sum(weight > 0, axis=1), initial=0))
+        order = order[:, :keep]
+        self._fold_poles = np.take_along_axis(poles, order, axis=1)
+        self._fold_coef = np.take_along_axis(self.coef * weight, order, axis=1)
+
     def value(self, rows, t):
         acc = np.zeros(t.shape)
-        for i in range(self.poles.shape[1]):
-            acc += (self.coef[rows, i, None] * np.exp(self.poles[rows, i, None] * t)).real
+        poles, coef = self._fold_poles[rows], self._fold_coef[rows]
+        for i in range(poles.shape[1]):
+            acc += (coef[:, i, None] * np.exp(poles[:, i, None] * t)).real
         return self.final[rows, None] + acc
 
 
@@ -358,7 +368,7 @@ def _step_metrics(resp, stable):
         out["rise_time_s"][rows] = t90 - t10
         t_peak, y_peak = _refine_peak(lambda x: sign * resp.value(rows, x[:, None])[:, 0], t, signed)
         overshoot = 100.0 * (y_peak - np.abs(final)) / np.abs(final)
-        exceeds = overshoot > 0
+        exceeds = overshoot > _OVERSHOOT_FLOOR_PCT
         out["overshoot_pct"][rows] = np.where(exceeds, overshoot, 0.0)
         out["peak_time_s"][rows] = np.where(exceeds, t_peak, np.nan)
         out["peak_value"][rows] = np.where(exceeds, y_peak, np.abs(final)) * sign
@@ -450,18 +460,18 @@ def _frequency_metrics(freq, jn, jd, cn, cd, cl_poles):
     loop, ctrl = freq.loop_controller(rows_all, np.exp(x))
     out = {}
 
-    # gain crossings |J| = 1 -> phase margins (the smallest one)
+    # gain crossings |J| = 1 -> phase margins (the one smallest in magnitude, as maglab.lti)
     g = np.log(np.abs(loop))
     r, c = np.nonzero((np.sign(g[:, :-1]) != np.sign(g[:, 1:])) & np.isfinite(g[:, :-1]) & np.isfinite(g[:, 1:]))
     fun = lambda xx: np.log(np.abs(freq.loop(r, np.exp(xx)[:, None])[:, 0]))  # noqa: E731
     xc = _bisect(fun, x[r, c], x[r, c + 1], g[r, c])
     pm = np.degrees(np.angle(-freq.loop(r, np.exp(xc)[:, None])[:, 0]))
-    pm_row = np.full(m, np.inf)
-    np.minimum.at(pm_row, r, pm)
-    wc_row = np.full(m, np.nan)
-    hit = pm == pm_row[r]
-    wc_row[r[hit]] = np.exp(xc[hit])
-    out["phase_margin_deg"] = np.where(np.isfinite(pm_row), pm_row, np.nan)
+    pm_abs = np.full(m, np.inf)
+    np.minimum.at(pm_abs, r, np.abs(pm))
+    pm_row, wc_row = np.full(m, np.nan), np.full(m, np.nan)
+    hit = np.abs(pm) == pm_abs[r]
+    pm_row[r[hit]], wc_row[r[hit]] = pm[hit], np.exp(xc[hit])
+    out["phase_margin_deg"] = pm_row
     out["gain_crossover_rad_per_s"] = wc_row
 
     # phase crossings of the negative real axis (including w = 0 when J(0) < 0) -> gain margins
@@ -561,7 +571,7 @@ def evaluate_batch(batch):
     return res
 
 
-def iter_evaluate(family, params, chunk_size=2048):
+def iter_evaluate(family, params, chunk_size=1024):
     """Yield ``(start, BatchMetrics)`` for consecutive chunks of ``params`` (N, p): memory bounded by the chunk."""
     params = family.check(params)
     for start in range(0, params.shape[0], chunk_size):
@@ -574,7 +584,7 @@ def iter_evaluate(family, params, chunk_size=2048):
         yield start, BatchMetrics(**res)
 
 
-def evaluate(family, params, chunk_size=2048, progress=None):
+def evaluate(family, params, chunk_size=1024, progress=None):
     """Metrics of every candidate row of ``params`` for ``family``; ``progress(done, total)`` after each chunk."""
     parts = []
     total = np.shape(params)[0]

@@ -60,9 +60,8 @@ class _StepResponse:
             self.coef = (C @ V)[0] * np.linalg.solve(V, self.x_gap.astype(complex))
             self.amplitude = np.abs(self.coef)
         else:
-            bound = np.linalg.norm(C) * np.linalg.norm(self.x_gap) * np.linalg.cond(V if np.all(np.isfinite(V))
-                                                                                 else np.eye(len(lam)))
-            self.amplitude = np.full(len(lam), bound)
+            # No eigenbasis (repeated poles): a norm bound; the horizon is extended until the tail is verified.
+            self.amplitude = np.full(len(lam), np.linalg.norm(C) * np.linalg.norm(self.x_gap))
 
     def deviation(self, t):
         """y(t) - y_final at the times ``t`` (array)."""
@@ -71,15 +70,15 @@ class _StepResponse:
             return np.real(np.exp(np.outer(t, self.lam)) @ self.coef)
         return np.array([(self.C @ scipy.linalg.expm(self.A * ti) @ self.x_gap)[0] for ti in t])
 
-    def horizon_and_grid(self, band):
-        """Time grid resolving every mode over its lifetime, and its end (the horizon)."""
+    def horizon_and_grid(self, band, stretch=1.0):
+        """Time grid resolving every mode over its lifetime (times ``stretch``), and its end (the horizon)."""
         tol = TAIL_FRACTION * band * abs(self.final) if self.final != 0 else 1e-12
         pieces = [np.array([0.0])]
         horizon = 0.0
         multiplicity = 1 if self.modal else len(self.lam)
         for lam, amp in zip(self.lam, self.amplitude):
             sigma = -lam.real
-            life = (np.log(max(amp, tol) / tol) + 3.0 * multiplicity) / sigma
+            life = stretch * (np.log(max(amp, tol) / tol) + 3.0 * multiplicity) / sigma
             step = 1.0 / sigma
             if lam.imag != 0:
                 step = min(step, 2 * np.pi / abs(lam.imag))
@@ -87,7 +86,9 @@ class _StepResponse:
             count = int(min(np.ceil(life / step), MAX_POINTS_PER_MODE)) + 1
             pieces.append(np.linspace(0.0, life, count))
             horizon = max(horizon, life)
-        return horizon, np.unique(np.concatenate(pieces))
+        t = np.unique(np.concatenate(pieces))
+        keep = np.concatenate([[True], np.diff(t) > 1e-9 * horizon])  # merge near-duplicates of two pieces
+        return horizon, t[keep]
 
     def deviation_on_grid(self, t):
         if self.modal:
@@ -145,11 +146,23 @@ def step_metrics(sys, band=0.02):
     if abs(final) <= 1e-12 * scale:
         return StepMetrics(True, band, final_value=0.0, steady_state_error=1.0,
                            note="final value 0: relative step metrics are undefined")
-    horizon, t = response.horizon_and_grid(band)
-    if not response.modal:
-        t = _uniformize(t, horizon)
-    dev = response.deviation_on_grid(t)
+    horizon, t, dev = _sampled(response, band)
     return _metrics_from_samples(response, t, dev, final, band, horizon)
+
+
+def _sampled(response, band):
+    """(horizon, grid, y - y_final on the grid), the horizon doubled until the last tenth of it is verified
+    to stay well inside the band."""
+    tol = 0.1 * band * abs(response.final)
+    for attempt in range(12):
+        horizon, t = response.horizon_and_grid(band, stretch=2.0**attempt)
+        if not response.modal:
+            t = _uniformize(t, horizon)
+        dev = response.deviation_on_grid(t)
+        if np.max(np.abs(dev[t >= 0.9 * horizon])) < tol:
+            return horizon, t, dev
+    raise AnalysisError(f"The step response did not settle within {horizon:.6g} s; the closed loop is too "
+                        "close to instability to measure.")
 
 
 @dataclass(frozen=True)
@@ -175,20 +188,17 @@ def step_peak_abs(sys):
     if zpk_.gain == 0 or len(zpk_.poles) == 0:
         return StepPeak(True, abs(float(zpk_.gain)), 0.0, float(zpk_.gain))
     response = _StepResponse(*to_ss_arrays(zpk_))
+    _, t, dev = _sampled(response, 0.02) if response.final != 0 else (None, *_zero_final_grid(response))
+    peak, at = _refined_max(lambda x: abs(float(response.deviation(np.array([x]))[0]) + response.final), t,
+                            np.abs(dev + response.final))
+    return StepPeak(True, peak, at, response.final)
+
+
+def _zero_final_grid(response):
     horizon, t = response.horizon_and_grid(0.02)
     if not response.modal:
         t = _uniformize(t, horizon)
-    y = np.abs(response.deviation_on_grid(t) + response.final)
-    k = int(np.argmax(y))
-    peak, at = float(y[k]), float(t[k])
-    if 0 < k < len(t) - 1:
-        res = scipy.optimize.minimize_scalar(lambda x: -abs(float(response.deviation(np.array([x]))[0])
-                                                            + response.final),
-                                             bounds=(t[k - 1], t[k + 1]), method="bounded",
-                                             options={"xatol": 1e-14 * t[k + 1]})
-        if -res.fun > peak:
-            peak, at = float(-res.fun), float(res.x)
-    return StepPeak(True, peak, at, response.final)
+    return t, response.deviation_on_grid(t)
 
 
 def _static_metrics(gain, band):
@@ -203,6 +213,18 @@ def _static_metrics(gain, band):
 def _refine(func, a, b):
     return scipy.optimize.brentq(func, a, b, xtol=1e-15 * max(b, 1e-300), rtol=4 * np.finfo(float).eps,
                                  maxiter=300)
+
+
+def _refined_max(func, t, values):
+    """(max, argmax) of ``func`` near the grid maximum of ``values``, refined by bounded Brent."""
+    k = int(np.argmax(values))
+    best, at = float(values[k]), float(t[k])
+    if 0 < k < len(t) - 1:
+        res = scipy.optimize.minimize_scalar(lambda x: -func(x), bounds=(t[k - 1], t[k + 1]), method="bounded",
+                                             options={"xatol": 1e-14 * t[k + 1]})
+        if -res.fun > best:
+            best, at = float(-res.fun), float(res.x)
+    return best, at
 
 
 def _metrics_from_samples(response, t, dev, final, band, horizon):
@@ -235,18 +257,16 @@ def _metrics_from_samples(response, t, dev, final, band, horizon):
 
     rise = first_crossing(0.9) - first_crossing(0.1)
 
-    # Peak: largest y sign(y_final), refined between the grid neighbours.
-    k = int(np.argmax(level))
-    peak_value, peak_time = float(level[k]), float(t[k])
-    if 0 < k < len(t) - 1:
-        res = scipy.optimize.minimize_scalar(lambda x: -sign * (dev_at(x) + final), bounds=(t[k - 1], t[k + 1]),
-                                             method="bounded", options={"xatol": 1e-14 * t[k + 1]})
-        if -res.fun > peak_value:
-            peak_value, peak_time = float(-res.fun), float(res.x)
+    # Peak: largest y sign(y_final); undershoot: smallest. Both refined between the grid neighbours.
+    def level_at(x):
+        return sign * (dev_at(x) + final)
+
+    peak_value, peak_time = _refined_max(level_at, t, level)
     overshoot = 100.0 * (peak_value - mag) / mag
     if overshoot <= 1e-9:
         overshoot, peak_time, peak_value = 0.0, None, mag
-    undershoot = max(0.0, -100.0 * float(np.min(level)) / mag)
+    lowest, _ = _refined_max(lambda x: -level_at(x), t, -level)
+    undershoot = max(0.0, 100.0 * lowest / mag)
     return StepMetrics(True, band, final_value=final, steady_state_error=1.0 - final, overshoot_pct=overshoot,
                        undershoot_pct=undershoot, settling_time_s=settling, rise_time_s=rise, peak_time_s=peak_time,
                        peak_value=float(sign * peak_value), horizon_s=float(horizon))
