@@ -68,7 +68,8 @@ CASES = {
                    "driver_input_V,coil_voltage_V\n0,0\n0.5,inf\n1,24\n",
                    r"line 3, column 'coil_voltage_V': 'inf' is not a finite number"),
     "sensor non-monotonic": (identify_sensor, {}, ["sensor"], _replace_line(SENSOR, 12, "0.0065,1.2"),
-                             r"line 12, column 'sensor_V': 1.2 at gap 0.0065 m breaks the decreasing trend \(line 11 reads 1.18"),
+                             r"line 12, column 'sensor_V': 1.2 at gap 0.0065 m breaks the decreasing trend "
+                             r"\(line 11 reads 1.18"),
     "sensor repeated gap": (identify_sensor, {}, ["sensor"], _replace_line(SENSOR, 12, "0.006,1.15"),
                             r"line 12, column 'gap_m': 0.006 repeats line 11"),
     "sensor too few points": (identify_sensor, {}, ["sensor"], "gap_m,sensor_V\n0.002,1.3\n0.004,1.2\n0.006,1.1\n",

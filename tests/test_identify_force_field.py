@@ -43,7 +43,8 @@ def test_chosen_operating_point_changes_the_estimates():
     assert other.operating_point.i0_A == 0.39  # bare-ball lift-off at 22 mm
     assert other.physical and other.a_m > identify_force_field(MUDRY_CSV).a_m
     given = identify_force_field(MUDRY_CSV, i0_A=0.35)
-    parabola_17mm = [g for g in given.gap_fits if g["gap_m"] == 0.017][0]["coefficients_N_per_A2_A_1"]
+    fit_17mm = [g for g in given.gap_fits if g["gap_m"] == 0.017][0]
+    parabola_17mm = [fit_17mm["c2_N_per_A2"], fit_17mm["c1_N_per_A"], fit_17mm["c0_N"]]
     assert given.operating_point.F0_N == pytest.approx(np.polyval(parabola_17mm, 0.35), rel=1e-12)
     assert given.ki_N_per_A > identify_force_field(MUDRY_CSV).ki_N_per_A  # the parabola is convex
 

@@ -17,7 +17,7 @@ _OWNER = "maglab identify equilibrium"
 
 
 def alphas_to_k(alpha0_per_sqrt_N, alpha1_per_sqrt_N_per_m):
-    """Thesis 3.3: (alpha0 in A/sqrt(N), alpha1 in A/(sqrt(N) m)) -> (k1 = 2/alpha1^2 in H m, k2 = alpha0/alpha1 in m)."""
+    """Thesis 3.3: alpha0 (A/sqrt(N)), alpha1 (A/(sqrt(N) m)) -> k1 = 2/alpha1^2 (H m), k2 = alpha0/alpha1 (m)."""
     return 2.0 / alpha1_per_sqrt_N_per_m**2, alpha0_per_sqrt_N / alpha1_per_sqrt_N_per_m
 
 

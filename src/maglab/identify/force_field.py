@@ -18,7 +18,7 @@ import numpy as np
 
 from maglab.errors import DataError, OperatingPointError
 from maglab.identify.csvdata import read_table, require_rows, require_sign
-from maglab.identify.fitting import Fit, line_fit, nonlinear_fit, propagate
+from maglab.identify.fitting import line_fit, nonlinear_fit, propagate
 from maglab.rig.magnet import ReluctanceLaw, thesis_to_mudry
 from maglab.validate import check_positive
 
@@ -192,7 +192,7 @@ def _direct_fit(data, point, L0_H):
     return DirectFit(k1, k2, float(values[0]), float(values[1]), None if L0_H is None else float(values[2]),
                      float(values[3]), float(values[4]), float(law.force_N(point.i0_A, point.z0_m)),
                      uncertainties, fit.rms, int(measured.sum()), bool(k1 > 0 and k2 > 0),
-                     tuple(float(r) for r in fit.residuals)), fit
+                     tuple(float(r) for r in fit.residuals))
 
 
 @dataclass(frozen=True)
@@ -210,8 +210,8 @@ class ForceFieldResult:
     delta_L_max_H: float
     gamma: float | None
     uncertainties: dict
-    gap_fits: tuple
-    inverse_force_fit: tuple
+    gap_fits: tuple  # per gap: F(I) = c2 I^2 + c1 I + c0, F at i0, points, rms
+    inverse_force_fit: tuple  # 1/F(z) at i0 = c2 z^2 + c1 z + c0: (c2, c1, c0) in 1/(N m^2), 1/(N m), 1/N
     direct: DirectFit
     rms_parabola_law_N: float
     physical: bool
@@ -234,7 +234,7 @@ class ForceFieldResult:
             "ki_theory_N_per_A": 2.0 * op.F0_N / op.i0_A, "kz_max_N_per_m": 2.0 * op.F0_N / op.z0_m,
             "uncertainties": dict(self.uncertainties),
             "gap_fits": [dict(g) for g in self.gap_fits],
-            "inverse_force_fit_per_N": list(self.inverse_force_fit),
+            "inverse_force_fit": dict(zip(("c2_per_N_m2", "c1_per_N_m", "c0_per_N"), self.inverse_force_fit)),
             "direct_fit": self.direct.to_dict(),
             "comparison": {
                 "n_points": self.direct.n_points,
@@ -272,10 +272,10 @@ def identify_force_field(path, *, z0_m=None, i0_A=None, tau_s=None, resistance_o
     for gap, c, force in zip(gaps, coefficients, force_at_i0):
         rows = data.gap_m == gap
         residuals = data.force_N[rows] - np.polyval(c, data.current_A[rows])
-        gap_fits.append({"gap_m": float(gap), "coefficients_N_per_A2_A_1": [float(v) for v in c],
-                         "force_at_i0_N": float(force), "n_points": int(rows.sum()),
+        gap_fits.append({"gap_m": float(gap), "c2_N_per_A2": float(c[0]), "c1_N_per_A": float(c[1]),
+                         "c0_N": float(c[2]), "force_at_i0_N": float(force), "n_points": int(rows.sum()),
                          "rms_N": float(np.sqrt(np.mean(residuals**2)))})
-    direct, _ = _direct_fit(data, point, L0_H)
+    direct = _direct_fit(data, point, L0_H)
     measured = ~data.is_origin
     law = ReluctanceLaw(1.0, values["a_m"] * values["delta_L_max_H"], values["a_m"])
     residual = data.force_N[measured] - law.force_N(data.current_A[measured], data.gap_m[measured])

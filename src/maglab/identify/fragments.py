@@ -44,7 +44,8 @@ def _force_field(result, estimator="parabolas"):
         tables["coil"] = {"resistance_ohm": result.resistance_ohm}
     fragment = _with_sources(tables, "force-field", result.file, detail)
     if result.L0_H is not None:
-        fragment["sources"]["magnet.L0_H"] = f"L0 = tau R with tau = {result.tau_s:g} s, R = {result.resistance_ohm:g} ohm"
+        fragment["sources"]["magnet.L0_H"] = (f"L0 = tau R with tau = {result.tau_s:g} s, "
+                                              f"R = {result.resistance_ohm:g} ohm")
         fragment["sources"]["coil.resistance_ohm"] = "given to maglab identify force-field (--resistance)"
     del fragment["sources"]["magnet.law"]
     return fragment

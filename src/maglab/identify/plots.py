@@ -31,7 +31,8 @@ def _png(figure):
 
 
 def _force_field(result):
-    figure, left, right = _figure(f"Force field {Path(result.file).name}: Mudry's parabolas and the direct least-squares fit")
+    figure, left, right = _figure(f"Force field {Path(result.file).name}: Mudry's parabolas and the direct "
+                                  "least-squares fit")
     data, direct = result.data, result.direct
     measured = ~data.is_origin
     fine = np.linspace(0.0, 1.05 * data.current_A.max(), 200)
@@ -40,14 +41,16 @@ def _force_field(result):
         gap = fit["gap_m"]
         rows = data.gap_m == gap
         line, = left.plot(data.current_A[rows], data.force_N[rows], "o", label=f"z = {1e3 * gap:g} mm")
-        left.plot(fine, np.polyval(fit["coefficients_N_per_A2_A_1"], fine), "-", color=line.get_color())
+        parabola = [fit["c2_N_per_A2"], fit["c1_N_per_A"], fit["c0_N"]]
+        left.plot(fine, np.polyval(parabola, fine), "-", color=line.get_color())
         left.plot(fine, direct_law.force_N(fine, gap), ":", color=line.get_color())
     left.set(xlabel="current (A)", ylabel="force (N)", title="points, parabolas (-), direct fit (:)")
     left.legend(fontsize=8)
     index = np.arange(measured.sum())
     parabola_law = result.parabola_law
     residual = data.force_N[measured] - parabola_law.force_N(data.current_A[measured], data.gap_m[measured])
-    right.plot(index, 1e3 * residual, "s", label=f"law from Mudry's method, rms {1e3 * result.rms_parabola_law_N:.3g} mN")
+    right.plot(index, 1e3 * residual, "s",
+               label=f"law from Mudry's method, rms {1e3 * result.rms_parabola_law_N:.3g} mN")
     right.plot(index, 1e3 * np.asarray(direct.residuals_N), "o", label=f"direct fit, rms {1e3 * direct.rms_N:.3g} mN")
     right.set(xlabel="measured point", ylabel="force residual (mN)", title="residuals of the two force laws")
     right.legend(fontsize=8)
