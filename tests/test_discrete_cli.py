@@ -27,6 +27,8 @@ def test_design_json_reports_loop_sampling_and_sensitivity(capsys):
     assert "sampling rule broken" in err and "0.000418879" in err
     assert len(data["difference_equation"]["sections"]) == 5
     assert data["sensitivity"]["worst_relative_shift_s"] > 0
+    bandwidth = data["sampling_bandwidth"]  # the less conservative reading: w_max = the loop's w_BT
+    assert bandwidth["ok"] is True and 50 < bandwidth["omega_max_rad_s"] < 150
 
 
 def test_text_output_and_c_export(tmp_path, capsys):

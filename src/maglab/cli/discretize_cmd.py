@@ -7,7 +7,8 @@ import warnings
 from pathlib import Path
 
 from maglab.cli.common import add_json_flag, emit, write_text_atomic
-from maglab.discrete import METHODS, SamplingRuleWarning, check_sampling_rule, discretize
+from maglab.discrete import (METHODS, SamplingRuleWarning, check_sampling_rule, check_sampling_rule_bandwidth,
+                             discretize)
 from maglab.discrete.export import c_source, coefficients_json, difference_equations_text
 from maglab.discrete.loop import analyze_discrete_loop
 from maglab.discrete.sensitivity import coefficient_sensitivity
@@ -43,7 +44,10 @@ def _fmt(value, spec=".4g", unit=""):
 
 
 def _render(result):
-    lines = [result["sampling"]["message"], ""]
+    lines = [result["sampling"]["message"]]
+    if "sampling_bandwidth" in result:
+        lines.append(result["sampling_bandwidth"]["message"])
+    lines.append("")
     lines.append(result["difference_equations"].rstrip())
     sens = result["sensitivity"]
     lines += ["", f"float32 coefficients: worst pole shift {_fmt(sens['worst_relative_shift_s'], '.3g')} (relative, "
@@ -83,7 +87,8 @@ def _run(args):
               "difference_equation": deq.to_dict(), "difference_equations": difference_equations_text(deq),
               "sensitivity": coefficient_sensitivity(deq).to_dict()}
     if plant is not None:
-        loop = analyze_discrete_loop(deq, plant, delay_samples=args.delay_samples)
+        loop = analyze_discrete_loop(deq, plant, delay_samples=args.delay_samples, sampling=rule)
+        result["sampling_bandwidth"] = check_sampling_rule_bandwidth(controller, plant, args.period).to_dict()
         if not loop.stable:
             worst = max(loop.closed_loop_poles_z, key=abs)
             raise DiscretizationError(
