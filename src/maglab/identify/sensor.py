@@ -130,7 +130,7 @@ def identify_sensor(path, *, zones=3, bandwidth_Hz=None, kind="capacitive"):
     if bandwidth_Hz is not None:
         bandwidth_Hz = check_positive(bandwidth_Hz, "bandwidth_Hz", _OWNER, DataError)
     table = read_table(path, COLUMNS)
-    need = max(_MIN_POINTS_PER_ZONE * zones, 2 * zones + 1)
+    need = 2 * zones + 1  # 2 N parameters and a residual
     require_rows(table, need, f"a {zones}-zone calibration")
     order = np.argsort(table["gap_m"], kind="stable")
     _check_monotonic(table, order)
