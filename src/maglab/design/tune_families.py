@@ -199,10 +199,19 @@ class PIDFamily(_FamilyBase):
         return array
 
     def loop_batches(self, params):
-        kp, ki, kd, tf = params.T
-        num = np.stack([kp * tf + kd, kp + ki * tf, ki], axis=1)
-        den = np.stack([tf, np.ones_like(tf), np.zeros_like(tf)], axis=1)
-        return [self._batch(np.arange(params.shape[0]), num, den)]
+        out = []
+        for integral in (True, False):  # without ki the common factor s is left out of C's polynomials
+            rows = np.flatnonzero((params[:, 1] != 0) == integral)
+            if rows.size == 0:
+                continue
+            kp, ki, kd, tf = params[rows].T
+            if integral:
+                num = np.stack([kp * tf + kd, kp + ki * tf, ki], axis=1)
+                den = np.stack([tf, np.ones_like(tf), np.zeros_like(tf)], axis=1)
+            else:
+                num, den = np.stack([kp * tf + kd, kp], axis=1), np.stack([tf, np.ones_like(tf)], axis=1)
+            out.append(self._batch(rows, num, den))
+        return out
 
     def to_dict(self):
         return {"name": self.name, "parameters": list(self.parameter_names),

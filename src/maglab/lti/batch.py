@@ -27,6 +27,7 @@ from maglab.errors import AnalysisError
 _ROOT_ITERS = 16
 _GOLDEN_ITERS = 22
 _ENVELOPE_TOL = 1e-3          # the time grid ends where the modal envelope is below this fraction of |y_final|
+_PEAK_TAIL_TOL = 2e-6         # ... and, to find small late overshoots, this (maglab.lti.step's tail: 1e-4 of 2 %)
 _REPEATED_POLES_REL = 1e-6    # relative pole separation under which residues are not trusted
 _POINTS_PER_DECADE = 24
 _SAMPLES_PER_PERIOD = 20
@@ -167,13 +168,14 @@ class _Modal:
     def __init__(self, num, den, poles):
         num = _pad(num, den.shape[1])
         self.poles = poles
-        self.direct = num[:, 0] / den[:, 0]
-        self.final = num[:, -1] / den[:, -1]
         diff = poles[:, :, None] - poles[:, None, :]
         n = poles.shape[1]
         diff[:, np.arange(n), np.arange(n)] = 1.0
-        residues = _polyval(num, poles) / (den[:, :1] * np.prod(diff, axis=2))
-        self.coef = residues / poles
+        with np.errstate(divide="ignore", invalid="ignore"):  # poles at 0 only occur in rows not evaluated
+            self.direct = num[:, 0] / den[:, 0]
+            self.final = num[:, -1] / den[:, -1]
+            residues = _polyval(num, poles) / (den[:, :1] * np.prod(diff, axis=2))
+            self.coef = residues / poles
         off = np.where(np.eye(n, dtype=bool)[None], np.inf, np.abs(diff))
         self.repeated = np.min(off, axis=(1, 2), initial=np.inf) < _REPEATED_POLES_REL * (
             np.max(np.abs(poles), axis=1, initial=0.0) + 1e-300)
@@ -231,15 +233,15 @@ class _Response:
                 out[hit] = self._expm.value(local, t[hit])
         return out
 
-    def grids(self, rows, scale):
+    def grids(self, rows, scale, tol=_ENVELOPE_TOL):
         """Yield ``(positions, t)``: per-row time grids ``t`` for ``rows[positions]``, bucketed by size.
 
-        A grid ends where the modal envelope is below ``_ENVELOPE_TOL * scale``; it is the union of a uniform grid
-        resolving the long-lived modes and a log grid (from 1e-4 of the end) resolving the short-lived ones, both
+        A grid ends where the modal envelope is below ``tol * scale``; it is the union of a uniform grid
+        resolving the long-lived modes and a log grid (from 1/20 of the fastest time constant) resolving the short-lived ones, both
         with ``_SAMPLES_PER_PERIOD`` samples per period of every mode that is significant (> 0.2 % of ``scale``).
         """
         amp, sigma, poles = np.abs(self.coef[rows]), self.poles[rows].real, self.poles[rows]
-        target = _ENVELOPE_TOL * scale
+        target = tol * scale
         t_end = np.zeros(len(rows))
         for _ in range(60):  # Newton on log(envelope/target): convex and decreasing, so it converges monotonically
             env = np.exp(sigma * t_end[:, None]) * amp
@@ -256,11 +258,13 @@ class _Response:
         per_decade = 2.3 * _SAMPLES_PER_PERIOD * np.max(np.where(long_lived, 0.0, cycles), axis=1)
         n_uniform = 2 ** np.ceil(np.log2(np.clip(n_uniform, 48, 4096))).astype(int)
         per_decade = 2 ** np.ceil(np.log2(np.clip(per_decade, 8, 512))).astype(int)
-        keys = n_uniform * 1024 + per_decade
+        # the log grid starts a twentieth of the fastest time constant in
+        decades = np.ceil(np.clip(np.log10(t_end * np.max(np.abs(poles), axis=1) * 20.0), 1.0, 12.0)).astype(int)
+        keys = (n_uniform * 1024 + per_decade) * 16 + decades
         for key in np.unique(keys):
             positions = np.flatnonzero(keys == key)
-            unit = np.unique(np.concatenate([np.linspace(0.0, 1.0, key // 1024 + 1),
-                                             np.logspace(-4, 0, 4 * (key % 1024) + 1)]))
+            dec, n_u, n_d = key % 16, key // 16 // 1024, key // 16 % 1024
+            unit = np.unique(np.concatenate([np.linspace(0.0, 1.0, n_u + 1), np.logspace(-dec, 0, dec * n_d + 1)]))
             yield positions, t_end[positions, None] * unit[None, :]
 
 
@@ -367,6 +371,14 @@ def _step_metrics(resp, stable):
         t90 = _first_crossing(resp, rows, t, signed, 0.9 * np.abs(final))
         out["rise_time_s"][rows] = t90 - t10
         t_peak, y_peak = _refine_peak(lambda x: sign * resp.value(rows, x[:, None])[:, 0], t, signed)
+        late = np.flatnonzero(y_peak - np.abs(final) < _ENVELOPE_TOL * np.abs(final))
+        for sub, t_long in resp.grids(rows[late], np.abs(final[late]), _PEAK_TAIL_TOL):
+            r, s = rows[late[sub]], sign[late[sub]]
+            tp, yp = _refine_peak(lambda x: s * resp.value(r, x[:, None])[:, 0], t_long,
+                                  s[:, None] * resp.value(r, t_long))
+            better = yp > y_peak[late[sub]]
+            t_peak[late[sub]] = np.where(better, tp, t_peak[late[sub]])
+            y_peak[late[sub]] = np.where(better, yp, y_peak[late[sub]])
         overshoot = 100.0 * (y_peak - np.abs(final)) / np.abs(final)
         exceeds = overshoot > _OVERSHOOT_FLOOR_PCT
         out["overshoot_pct"][rows] = np.where(exceeds, overshoot, 0.0)
