@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from maglab.errors import DataError, OperatingPointError
 from maglab.identify import identify_force_field, rig_fragment
@@ -150,3 +152,23 @@ def test_fragment_is_a_valid_magnet_for_a_rig(mudry):
     rig = rig_from_dict(rig_dict)
     assert rig.magnet.gamma == pytest.approx(mudry.gamma, rel=1e-12)
     assert rig.magnet.a_m == pytest.approx(mudry.a_m, rel=1e-12)
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(k1=st.floats(1e-4, 3e-3), k2=st.floats(1e-3, 2e-2))
+def test_property_noise_free_data_give_the_parameters_back(tmp_path_factory, k1, k2):
+    path = tmp_path_factory.mktemp("ff") / "ff.csv"
+    path.write_text(synthetic.force_field_csv(k1, k2))
+    result = identify_force_field(path)
+    assert (result.a_m, result.delta_L_max_H) == pytest.approx((k2, k1 / k2), rel=1e-6)
+    assert (result.direct.k1_H_m, result.direct.k2_m) == pytest.approx((k1, k2), rel=1e-6)
+    assert result.direct.rms_N < 1e-9 and result.physical and result.direct.physical
+
+
+def test_without_n_masses_the_operating_current_must_be_given(tmp_path):
+    text = "\n".join(",".join(c for k, c in enumerate(line.split(",")) if k != 1)
+                     for line in MUDRY_CSV.read_text().splitlines() if not line.startswith("#"))
+    path = _write(tmp_path, text + "\n")
+    with pytest.raises(DataError, match="no bare-ball row.*--i0"):
+        identify_force_field(path)
+    assert identify_force_field(path, i0_A=0.3).operating_point.z0_m == 0.017

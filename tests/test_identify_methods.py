@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from maglab.errors import DataError
 from maglab.identify import (
@@ -201,3 +203,40 @@ def test_sensor_fragment_loads_into_a_rig(tmp_path):
     rig = _merged_rig("mcgill-2015", rig_fragment(result), replace=("sensor",))
     assert rig.sensor.slopes_V_per_m == result.calibration.slopes_V_per_m
     assert rig.sensor.bandwidth_Hz == 100.0
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(resistance=st.floats(5.0, 200.0), L0=st.floats(0.05, 3.0), volts=st.floats(5.0, 60.0))
+def test_property_coil_step_noise_free(tmp_path_factory, resistance, L0, volts):
+    tau = L0 / resistance
+    path = tmp_path_factory.mktemp("cs") / "cs.csv"
+    path.write_text(synthetic.coil_step_csv(resistance, L0, step_voltage_V=volts, step_time_s=0.0,
+                                            duration_s=8 * tau, sample_period_s=tau / 40))
+    result = identify_coil_step(path, step_voltage_V=volts)
+    assert (result.resistance_ohm, result.L0_H, result.tau_s) == pytest.approx((resistance, L0, tau), rel=1e-6)
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(k1=st.floats(1e-4, 3e-3), k2=st.floats(1e-3, 3e-2), mass=st.floats(0.005, 0.05))
+def test_property_equilibrium_noise_free(tmp_path_factory, k1, k2, mass):
+    path = tmp_path_factory.mktemp("eq") / "eq.csv"
+    path.write_text(synthetic.equilibrium_csv(k1, k2, mass_kg=mass))
+    result = identify_equilibrium(path)
+    assert (result.k1_H_m, result.k2_m) == pytest.approx((k1, k2), rel=1e-8)
+
+
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(b1=st.floats(0.006, 0.011), width=st.floats(0.004, 0.008),
+       slopes=st.tuples(st.floats(-80, -30), st.floats(-80, -30), st.floats(-30, -5)))
+def test_property_sensor_noise_free(tmp_path_factory, b1, width, slopes):
+    if abs(slopes[0] - slopes[1]) < 5:  # zones must differ to have a breakpoint to find
+        slopes = (slopes[0], slopes[0] - 10.0, slopes[2])
+    breakpoints = (b1, b1 + width)
+    intercepts = [1.6, 1.6 + (slopes[0] - slopes[1]) * b1]
+    intercepts.append(intercepts[1] + (slopes[1] - slopes[2]) * breakpoints[1])
+    truth = SensorCalibration("capacitive", breakpoints, slopes, tuple(intercepts), 100.0)
+    path = tmp_path_factory.mktemp("se") / "se.csv"
+    path.write_text(synthetic.sensor_csv(truth))
+    cal = identify_sensor(path).calibration
+    assert cal.breakpoints_m == pytest.approx(breakpoints, rel=1e-6)
+    assert cal.slopes_V_per_m == pytest.approx(slopes, rel=1e-6)
