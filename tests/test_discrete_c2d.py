@@ -46,6 +46,7 @@ def ss_response(ss, z):
     return np.array([(C @ np.linalg.solve(q * np.eye(n) - A, B) + D)[0, 0] for q in z])
 
 
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")  # python-control's polynomial route
 @pytest.mark.parametrize("T", [0.01, 0.001])
 @pytest.mark.parametrize("method", ["tustin", "matched"])
 def test_tustin_and_matched_match_python_control(T, method):
