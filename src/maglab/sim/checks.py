@@ -8,22 +8,26 @@ whole samples (the measurement the controller sees), sampled with a ZOH, closed 
 import control
 import numpy as np
 
+from maglab.discrete.loop import closed_loop_statespace
 from maglab.errors import ScenarioError
 from maglab.plant import linearize
 
 
-def discrete_loop_poles(rig, z0_m, difference_equation, sensor_bandwidth_Hz=0.0, delay_samples=0):
-    """Closed-loop poles (z-plane) of the unity negative-feedback sampled-data loop (see module docstring)."""
-    period_s = difference_equation.period_s
-    plant = linearize(rig, z0_m).ss
+def sensed_plant(rig, z0_m, sensor_bandwidth_Hz=0.0):
+    """The linear plant from driver input (V) to the measured gap (m): P(s), times the sensor's first-order
+    lag wb/(s + wb) when ``sensor_bandwidth_Hz`` > 0."""
+    plant = linearize(rig, z0_m).tf
     if sensor_bandwidth_Hz > 0.0:
         wb = 2.0 * np.pi * sensor_bandwidth_Hz
-        plant = control.series(plant, control.ss(control.tf([wb], [1.0, wb])))
-    sampled = control.c2d(plant, period_s, "zoh")
-    if delay_samples > 0:
-        sampled = control.series(sampled, control.ss(control.tf([1.0], [1.0] + [0.0] * delay_samples, period_s)))
-    A, B, C, D = difference_equation.to_statespace()
-    return control.feedback(control.ss(A, B, C, D, period_s) * sampled, 1).poles()
+        plant = plant * control.tf([wb], [1.0, wb])
+    return plant
+
+
+def discrete_loop_poles(rig, z0_m, difference_equation, sensor_bandwidth_Hz=0.0, delay_samples=0):
+    """Closed-loop poles (z-plane) of the unity negative-feedback sampled-data loop (see module docstring)."""
+    A, _, _, _ = closed_loop_statespace(difference_equation, sensed_plant(rig, z0_m, sensor_bandwidth_Hz),
+                                        delay_samples)
+    return np.linalg.eigvals(A)
 
 
 def check_discrete_loop(rig, z0_m, difference_equation, sensor_bandwidth_Hz=0.0, delay_samples=0):

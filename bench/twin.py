@@ -1,0 +1,91 @@
+"""Benchmark (b) of issue 7: the compiled twin against a per-sample solve_ivp loop, same scenario and trajectory.
+
+    python bench/twin.py [--runs 5] [--scenario default-1khz] [--scenario default]
+
+For each scenario: the compiled kernel alone, the whole ``simulate()`` (scenario parsing, controller design and
+discretization, loop check, kernel, metrics), and the Python loop that integrates each sample interval with
+``solve_ivp`` (DOP853) on the plant's derivatives at rtol 1e-10 (the accuracy reference) and at rtol 1e-6.
+Prints medians of ``--runs`` runs, the real-time factors, the speed ratios, and the largest gap difference
+between the twin and the reference (closed loop, and interval by interval with the twin's held inputs).
+"""
+
+import argparse
+import platform
+import statistics
+import time
+
+import numpy as np
+
+from maglab.sim import kernel as K
+from maglab.sim.loops import replay_intervals, run_compiled, run_python
+from maglab.sim.scenario import load_scenario
+from maglab.sim.setup import prepare
+from maglab.sim.simulator import simulate
+
+
+def _median_time(func, runs):
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def bench(name, runs):
+    """Timings (s) and accuracy (m) for one scenario, as a dict."""
+    scenario = load_scenario(name)
+    setup = prepare(scenario)
+    run_compiled(setup)  # JIT (or cache load) outside the timings
+    kernel_s = _median_time(lambda: run_compiled(setup), max(runs, 20))
+    simulate_s = _median_time(lambda: simulate(scenario), max(runs, 20))
+    reference_s = _median_time(lambda: run_python(setup, rtol=1e-10, atol_m=1e-13), runs)
+    loose_s = _median_time(lambda: run_python(setup, rtol=1e-6, atol_m=1e-10), runs)
+    twin, _ = run_compiled(setup)
+    reference, _ = run_python(setup, rtol=1e-10, atol_m=1e-13)
+    loose, _ = run_python(setup, rtol=1e-6, atol_m=1e-10)
+    replayed = replay_intervals(setup, twin, rtol=1e-10)
+    simulated_s = setup.n_samples * setup.period_s
+    return {
+        "scenario": name, "period_s": setup.period_s, "simulated_s": simulated_s, "substeps": setup.n_substeps,
+        "kernel_s": kernel_s, "simulate_s": simulate_s, "reference_s": reference_s, "loose_s": loose_s,
+        "closed_loop_gap_diff_m": float(np.abs(twin[:, K.R_Z] - reference[:, K.R_Z]).max()),
+        "loose_gap_diff_m": float(np.abs(loose[:, K.R_Z] - reference[:, K.R_Z]).max()),
+        "interval_gap_diff_m": float(np.abs(replayed[:, 0] - twin[1:, K.R_Z]).max()),
+    }
+
+
+def report(row):
+    """Human-readable lines for one :func:`bench` row."""
+    sim = row["simulated_s"]
+    return "\n".join([
+        f"scenario {row['scenario']}: {sim:g} s simulated at T = {row['period_s'] * 1e3:g} ms, "
+        f"{row['substeps']} RK4 substeps per sample",
+        f"  compiled kernel      {row['kernel_s'] * 1e3:9.2f} ms   {sim / row['kernel_s']:8.0f} x real time",
+        f"  simulate() end to end{row['simulate_s'] * 1e3:9.2f} ms   {sim / row['simulate_s']:8.0f} x real time",
+        f"  solve_ivp loop 1e-10 {row['reference_s'] * 1e3:9.2f} ms   {sim / row['reference_s']:8.1f} x real time"
+        f"   ratio kernel {row['reference_s'] / row['kernel_s']:6.0f}x, simulate() "
+        f"{row['reference_s'] / row['simulate_s']:5.0f}x",
+        f"  solve_ivp loop 1e-6  {row['loose_s'] * 1e3:9.2f} ms   {sim / row['loose_s']:8.1f} x real time"
+        f"   ratio kernel {row['loose_s'] / row['kernel_s']:6.0f}x, simulate() "
+        f"{row['loose_s'] / row['simulate_s']:5.0f}x",
+        f"  max |gap twin - reference|: closed loop {row['closed_loop_gap_diff_m'] * 1e6:.3g} um, "
+        f"per interval (same held inputs) {row['interval_gap_diff_m'] * 1e6:.3g} um; "
+        f"rtol 1e-6 loop vs reference {row['loose_gap_diff_m'] * 1e6:.3g} um",
+    ])
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=5, help="timed runs per measurement (median; default 5)")
+    parser.add_argument("--scenario", action="append", help="bundled name or TOML path (repeatable; "
+                                                           "default: default-1khz and default)")
+    args = parser.parse_args(argv)
+    print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
+          f"{platform.system()} {platform.release()}")
+    for name in args.scenario or ["default-1khz", "default"]:
+        print(report(bench(name, args.runs)))
+
+
+if __name__ == "__main__":
+    main()
