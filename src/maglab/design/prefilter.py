@@ -19,7 +19,8 @@ from maglab.validate import check_int, check_positive, check_real
 
 OWNER = "the prefilter"
 GRID_POINTS = 48
-LAG_GRID_POINTS = 14
+LAG_GRID_POINTS = 12
+LAG_REFINE_POINTS = 9
 REFINEMENTS = 2
 
 
@@ -43,7 +44,7 @@ def _score(T, prefilter, band, max_overshoot_pct):
     return (m.settling_time_s if m.overshoot_pct <= max_overshoot_pct else np.inf), m
 
 
-def _grid_search(evaluate, axes, refinements=REFINEMENTS):
+def _grid_search(evaluate, axes, refine_points, refinements=REFINEMENTS):
     """Minimize ``evaluate(*point)`` over log-spaced ``axes`` (arrays), zooming twice around the best point."""
     best_value, best_point = np.inf, None
     for level in range(refinements + 1):
@@ -54,8 +55,15 @@ def _grid_search(evaluate, axes, refinements=REFINEMENTS):
                 best_value, best_point = value, point
         if best_point is None:
             return best_value, None
-        axes = [p * np.logspace(-1.0 / (3**level) / 2, 1.0 / (3**level) / 2, len(a)) for p, a in zip(best_point, axes)]
+        half = 0.5 / 3**level  # decades either side of the best point
+        axes = [p * np.logspace(-half, half, refine_points) for p in best_point]
     return best_value, best_point
+
+
+def _ensure_improves(kind, base, value, limit):
+    if base.overshoot_pct <= limit and value >= base.settling_time_s:
+        raise DesignError(f"The loop already meets the {limit:g} % overshoot limit (settling {base.settling_time_s:.4g} s)"
+                          f" and no {kind} prefilter settles faster.")
 
 
 def _prefilter_design(design, name, prefilter, spec, parameters):
@@ -71,10 +79,11 @@ def lowpass_prefilter(design, band=0.02, max_overshoot_pct=1.0):
     T = _closed_loop_T(design)
     base = _base_metrics(T, band)
     span = np.logspace(np.log10(max(base.rise_time_s, 1e-9) / 10.0), np.log10(10.0 * base.settling_time_s), GRID_POINTS)
-    value, point = _grid_search(lambda tau: _score(T, zpk([], [-1.0 / tau], 1.0 / tau), band, limit)[0], [span])
+    value, point = _grid_search(lambda tau: _score(T, zpk([], [-1.0 / tau], 1.0 / tau), band, limit)[0], [span], GRID_POINTS)
     if point is None or not np.isfinite(value):
         raise DesignError(f"No first-order low-pass prefilter keeps the overshoot below {limit:g} % "
                           f"(time constants {span[0]:.3g} to {span[-1]:.3g} s tried).")
+    _ensure_improves("first-order low-pass", base, value, limit)
     tau = float(point[0])
     achieved = step_metrics(T * zpk([], [-1.0 / tau], 1.0 / tau), band=band)
     prefilter = control.tf([1.0], [tau, 1.0])
@@ -95,10 +104,11 @@ def lag_prefilter(design, band=0.02, max_overshoot_pct=1.0):
     def evaluate(z, p):
         return _score(T, zpk([-z], [-p], p / z), band, limit)[0]
 
-    value, point = _grid_search(evaluate, [axis, axis])
+    value, point = _grid_search(evaluate, [axis, axis], LAG_REFINE_POINTS)
     if point is None or not np.isfinite(value):
         raise DesignError(f"No lag prefilter keeps the overshoot below {limit:g} % (corners {lo:.3g} to "
                           f"{hi:.3g} rad/s tried).")
+    _ensure_improves("lag", base, value, limit)
     z, p = (float(v) for v in point)
     achieved = step_metrics(T * zpk([-z], [-p], p / z), band=band)
     prefilter = control.tf([1.0 / z, 1.0], [1.0 / p, 1.0])
