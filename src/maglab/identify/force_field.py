@@ -77,12 +77,16 @@ def read_force_field(path):
 
 @dataclass(frozen=True)
 class OperatingPoint:
-    """Mudry's operating point: gap z0 (m), current i0 (A), force F0 (N) there, and where they come from."""
+    """Mudry's operating point: gap z0 (m), current i0 (A), force F0 (N) there, and where they come from.
+
+    ``F0_from_parabola``: F0 is the z0 parabola's value at i0 (i0 given) rather than the bare ball's weight.
+    """
 
     z0_m: float
     i0_A: float
     F0_N: float
     origin: str
+    F0_from_parabola: bool = False
 
 
 def choose_operating_point(data, z0_m=None, i0_A=None):
@@ -103,7 +107,7 @@ def choose_operating_point(data, z0_m=None, i0_A=None):
         z0_m = float(gaps[close[0]])
     if i0_A is not None:
         i0_A = check_positive(i0_A, "i0_A", _OWNER, OperatingPointError)
-        return OperatingPoint(z0_m, i0_A, float("nan"), "i0 given; F0 from the parabola at z0")
+        return OperatingPoint(z0_m, i0_A, float("nan"), "i0 given; F0 from the parabola at z0", True)
     bare = np.flatnonzero((data.gap_m == z0_m) & (data.n_masses == 0))
     if bare.size == 0:
         raise DataError(f"{data.name}: no bare-ball row (n_masses = 0) at gap_m = {z0_m:g} to define i0; "
@@ -119,7 +123,7 @@ def _parabola_method(data, force_N, point, L0_H):
     coefficients = [np.polyfit(data.current_A[data.gap_m == g], force_N[data.gap_m == g], 2) for g in gaps]
     k0 = int(np.flatnonzero(gaps == point.z0_m)[0])
     i0, z0 = point.i0_A, point.z0_m
-    if np.isnan(point.F0_N):
+    if point.F0_from_parabola:
         F0 = float(np.polyval(coefficients[k0], i0))
     else:
         bare = (data.gap_m == z0) & (data.n_masses == 0)
@@ -267,7 +271,7 @@ def identify_force_field(path, *, z0_m=None, i0_A=None, tau_s=None, resistance_o
             raise DataError(f"{data.name}: the parabola at gap_m = {gap:g} gives F(i0 = {point.i0_A:g} A) = "
                             f"{force:.4g} N <= 0; choose another --i0.")
     uncertainties = _parabola_uncertainties(data, point, L0_H, coefficients)
-    point = OperatingPoint(point.z0_m, point.i0_A, values["F0_N"], point.origin)
+    point = OperatingPoint(point.z0_m, point.i0_A, values["F0_N"], point.origin, point.F0_from_parabola)
     gap_fits = []
     for gap, c, force in zip(gaps, coefficients, force_at_i0):
         rows = data.gap_m == gap

@@ -8,19 +8,20 @@ their covariance. The samples must be strictly monotonic in the gap: a non-monot
 """
 
 import itertools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from maglab.errors import DataError
 from maglab.identify.csvdata import read_table, require_rows
-from maglab.identify.fitting import fit_at, linear_fit, nonlinear_fit, propagate
+from maglab.identify.fitting import fit_at, nonlinear_fit, propagate
 from maglab.rig.sensor import SensorCalibration
 from maglab.validate import check_int, check_positive
 
 COLUMNS = ("gap_m", "sensor_V")
 _OWNER = "maglab identify sensor"
-_MAX_CANDIDATES = 40
+_MAX_COMBINATIONS = 5000  # breakpoint sets tried by the grid search
 _MIN_POINTS_PER_ZONE = 2
 
 
@@ -32,8 +33,9 @@ def _hinges(z, breakpoints):
 def _linear_solution(z, v, breakpoints):
     """Least-squares (intercept, slope_1, slope increments) for fixed breakpoints; returns (params, sse)."""
     design = np.column_stack([np.ones_like(z), z, _hinges(z, breakpoints)])
-    fit = linear_fit(design, v)
-    return fit.params, float(fit.residuals @ fit.residuals)
+    params = np.linalg.lstsq(design, v, rcond=None)[0]
+    residuals = v - design @ params
+    return params, float(residuals @ residuals)
 
 
 def _zone_counts_ok(z, breakpoints):
@@ -42,10 +44,13 @@ def _zone_counts_ok(z, breakpoints):
 
 
 def _grid_search(z, v, zones):
-    """Best breakpoint set among mid-points between samples (thinned to at most _MAX_CANDIDATES)."""
+    """Best breakpoint set among mid-points between samples (evenly thinned to keep _MAX_COMBINATIONS sets)."""
     mids = 0.5 * (z[1:] + z[:-1])
-    if mids.size > _MAX_CANDIDATES:
-        mids = mids[np.linspace(0, mids.size - 1, _MAX_CANDIDATES).round().astype(int)]
+    keep = mids.size
+    while keep > zones and math.comb(keep, zones - 1) > _MAX_COMBINATIONS:
+        keep -= 1
+    if keep < mids.size:
+        mids = mids[np.linspace(0, mids.size - 1, keep).round().astype(int)]
     best = None
     for combo in itertools.combinations(mids, zones - 1):
         breakpoints = np.array(combo)
