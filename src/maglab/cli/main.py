@@ -4,11 +4,11 @@ import argparse
 import sys
 
 from maglab import __version__
-from maglab.cli import discretize_cmd, identify_cmd, linearize_cmd, rig_cmd, simulate_cmd
+from maglab.cli import discretize_cmd, identify_cmd, linearize_cmd, reproduce_cmd, rig_cmd, simulate_cmd
 from maglab.errors import MaglabError
 
 # Each module exposes register(subparsers); its parsers set a `handler(args) -> int | None` default.
-COMMAND_MODULES = [rig_cmd, linearize_cmd, identify_cmd, discretize_cmd, simulate_cmd]
+COMMAND_MODULES = [rig_cmd, linearize_cmd, identify_cmd, discretize_cmd, simulate_cmd, reproduce_cmd]
 
 
 class _Parser(argparse.ArgumentParser):

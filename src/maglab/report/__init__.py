@@ -1,0 +1,1 @@
+"""The main job's outputs: the reproduction table of the sources and the HTML/JSON/Markdown report."""
