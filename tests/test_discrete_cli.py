@@ -54,6 +54,8 @@ def test_text_output_and_c_export(tmp_path, capsys):
     (["discretize", "--design", "thesis-4.88", "--period", "0.01"], "unstable"),
     (["discretize", LEAD, "--period", "0.01", "--method", "zoh", "--prewarp", "10"], "prewarp"),
     (["discretize", "--controller=1/(s+", "--period", "0.01"], ""),
+    (["discretize", LEAD, "--period", "0.001", P, "--rig", "mcgill-2015"], "at most one"),
+    (["discretize", LEAD, "--period", "0.001", "--z0", "0.006"], "--z0"),
     (["discretize", LEAD, "--period", "0.01", "--name", "bad name", "--c-out", "X"], "C identifier"),
 ])
 def test_errors_exit_2_with_one_line(tmp_path, capsys, argv, fragment):

@@ -163,6 +163,7 @@ def test_bandwidth_reading_of_the_sampling_rule():
 
     w_bt = frequency_metrics(as_zpk(C488) * as_zpk(P361)).w_BT_rad_s
     check = check_sampling_rule_bandwidth(C488, P361, 0.01)
-    assert check.omega_max_rad_s == pytest.approx(w_bt) and check.max_period_s == pytest.approx(2 * math.pi / (5 * w_bt))
+    assert check.omega_max_rad_s == pytest.approx(w_bt)
+    assert check.max_period_s == pytest.approx(2 * math.pi / (5 * w_bt))
     # met at 10 ms, and yet the Tustin loop is (barely) unstable there: the rule is not sufficient
     assert check.ok and not analyze_discrete_loop(quiet(C488, 0.01, "tustin"), P361).stable

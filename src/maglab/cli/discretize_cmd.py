@@ -74,6 +74,10 @@ def _run(args):
     if args.period is None or not math.isfinite(args.period) or args.period <= 0:
         raise DiscretizationError(f"The '--period' option must be a finite number of seconds > 0. "
                                   f"Got {args.period!r} instead.")
+    if args.plant and args.rig:
+        raise DiscretizationError("Give at most one of --plant EXPR or --rig NAME for the sampled-loop analysis.")
+    if args.z0 is not None and not args.rig:
+        raise DiscretizationError("The '--z0' option needs --rig (it is the operating gap of the rig's model).")
     controller, plant = _controller_and_plant(args)
     limits = None if args.limits is None else tuple(args.limits)
     rule = check_sampling_rule(controller, args.period)
@@ -112,7 +116,9 @@ def register(subparsers):
     """Add ``maglab discretize``."""
     parser = subparsers.add_parser("discretize", help="discretize a controller into difference equations")
     source = parser.add_mutually_exclusive_group()
-    source.add_argument("--controller", metavar="EXPR", help="continuous controller C(s); write --controller=EXPR when EXPR starts with a minus sign, e.g. --controller='-20*(1+s/3)/(1+s/300)'")
+    source.add_argument("--controller", metavar="EXPR",
+                        help="continuous controller C(s); write --controller=EXPR when EXPR starts with a minus "
+                             "sign, e.g. --controller='-60*(1+s/20)/(1+s/300)'")
     source.add_argument("--design", choices=DESIGNS, help="a bundled design (its plant is used for the loop)")
     parser.add_argument("--period", type=float, metavar="S", help="sampling period in seconds")
     parser.add_argument("--method", choices=METHODS, default="tustin", help="discretization method (default tustin)")

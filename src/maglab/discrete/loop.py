@@ -99,7 +99,10 @@ def _unwarp(nu, period_s):
 
 def _frequency_metrics(zeros, poles, gain, period_s):
     fm = frequency_metrics(_w_plane(zeros, poles, gain, period_s))
-    u = lambda nu: _unwarp(nu, period_s)  # noqa: E731
+
+    def u(nu):
+        return _unwarp(nu, period_s)
+
     gms = tuple(dataclasses.replace(m, w_rad_s=u(m.w_rad_s)) for m in fm.gain_margins)
     pms = tuple(dataclasses.replace(m, w_rad_s=u(m.w_rad_s)) for m in fm.phase_margins)
     delays = [np.radians(m.deg % 360.0) / m.w_rad_s for m in pms if m.w_rad_s > 0]
@@ -172,7 +175,9 @@ def _step_samples_metrics(A, B, C, D, period_s, band, stable, poles):
                            note="final value 0: relative step metrics are undefined")
     rho = float(np.max(np.abs(poles))) if poles.size else 0.0
     tol = TAIL_FRACTION * band
-    count = MAX_STEP_SAMPLES if rho >= 1.0 - 1e-12 else int(min(MAX_STEP_SAMPLES, 50 + 3 * np.log(tol) / np.log(max(rho, 1e-300))))
+    # enough samples for the slowest mode to decay to tol (three times over), at most MAX_STEP_SAMPLES
+    decay = 3 * np.log(tol) / np.log(max(rho, 1e-300)) if rho < 1.0 - 1e-12 else np.inf
+    count = int(min(MAX_STEP_SAMPLES, 50 + decay))
     x = np.zeros(n)
     y = np.empty(count)
     for k in range(count):
