@@ -94,3 +94,12 @@ def test_unknown_option_value_exits_2(capsys):
         main(["identify", "driver", MUDRY, "--mode", "both"])
     assert exit_info.value.code == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_bare_name_of_a_shipped_example(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no such file here: the shipped example is used
+    status, out, _ = _run(capsys, "force-field", "mudry_force_field.csv", "--json")
+    assert status == 0 and json.loads(out)["file"] == MUDRY
+    (tmp_path / "mudry_force_field.csv").write_text("gap_m,current_A\n")  # a local file of that name wins
+    status, _, err = _run(capsys, "force-field", "mudry_force_field.csv")
+    assert status == 2 and "missing column 'force_N'" in err

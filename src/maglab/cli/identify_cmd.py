@@ -21,6 +21,7 @@ from maglab.identify import (
     residual_plot_png,
     rig_fragment,
 )
+from maglab.rig import bundled_data_path
 
 
 def _pm(value, std, scale=1.0, digits=4):
@@ -153,6 +154,14 @@ def _run(args, method, result, fragment_options):
     emit(args, summary, render)
 
 
+def _data_file(name):
+    """FILE as given, or else the example file of that name shipped with maglab (e.g. mudry_force_field.csv)."""
+    path = Path(name)
+    if not path.exists() and path.name == name and bundled_data_path(name).is_file():
+        return bundled_data_path(name)
+    return path
+
+
 def _force_field(args):
     result = identify_force_field(args.file, z0_m=args.z0, i0_A=args.i0, tau_s=args.tau,
                                   resistance_ohm=args.resistance)
@@ -179,10 +188,16 @@ def _sensor(args):
 
 
 def _common(parser, columns):
-    parser.add_argument("file", metavar="FILE", help=f"CSV file with columns {columns} ('#' lines are comments)")
+    parser.add_argument("file", metavar="FILE", type=_data_file,
+                        help=f"CSV file with columns {columns} ('#' lines are comments); a bare name that is not a "
+                             "file names an example shipped with maglab (e.g. mudry_force_field.csv)")
     parser.add_argument("--out", metavar="DIR", help="also write the rig fragment (TOML), summary (JSON) and "
                                                       "residual plot (PNG) into DIR")
     add_json_flag(parser)
+
+
+def _method(methods, name, summary):
+    return methods.add_parser(name, help=summary, description=f"{summary} (formats: docs/identification.md)")
 
 
 def register(subparsers):
@@ -192,7 +207,7 @@ def register(subparsers):
     parser.set_defaults(handler=lambda args: (parser.print_help(sys.stderr), 2)[1])
     methods = parser.add_subparsers(dest="method", metavar="METHOD")
 
-    p = methods.add_parser("force-field", help="Mudry's force-field method and a direct fit of the force law")
+    p = _method(methods, "force-field", "Mudry's force-field method and a direct fit of the force law")
     _common(p, "gap_m,current_A,force_N[,n_masses]")
     p.add_argument("--tau", type=float, metavar="S", help="coil time constant (s); with --resistance gives L0 = tau R")
     p.add_argument("--resistance", type=float, metavar="OHM", help="coil resistance (ohm)")
@@ -204,25 +219,25 @@ def register(subparsers):
                    help="estimator whose k1, k2 go into the rig fragment (default: parabolas)")
     p.set_defaults(handler=_force_field)
 
-    p = methods.add_parser("equilibrium", help="equilibrium current line I/sqrt(m g) = alpha0 + alpha1 z -> k1, k2")
+    p = _method(methods, "equilibrium", "equilibrium current line I/sqrt(m g) = alpha0 + alpha1 z -> k1, k2")
     _common(p, "gap_m,current_A[,mass_kg]")
     p.add_argument("--mass-kg", type=float, metavar="KG", help="ball mass (kg) when the file has no mass_kg column")
     p.add_argument("--gravity", type=float, default=9.81, metavar="M_PER_S2", help="gravity (m/s^2, default 9.81)")
     p.set_defaults(handler=_equilibrium)
 
-    p = methods.add_parser("coil-step", help="coil current after a voltage step -> tau, R, L0")
+    p = _method(methods, "coil-step", "coil current after a voltage step -> tau, R, L0")
     _common(p, "time_s,current_A")
     p.add_argument("--voltage", type=float, required=True, metavar="V", help="step amplitude (V), from 0 V")
     p.add_argument("--t-step", type=float, default=0.0, metavar="S", help="time of the step (s, default 0)")
     p.set_defaults(handler=_coil_step)
 
-    p = methods.add_parser("driver", help="driver static lines U = k U_d + U0 and I = k U_d + I0")
+    p = _method(methods, "driver", "driver static lines U = k U_d + U0 and I = k U_d + I0")
     _common(p, "driver_input_V and coil_voltage_V and/or coil_current_A")
     p.add_argument("--mode", choices=["voltage", "current"],
                    help="driver mode of the rig fragment (default: voltage when coil_voltage_V is present)")
     p.set_defaults(handler=_driver)
 
-    p = methods.add_parser("sensor", help="piecewise-linear sensor calibration with automatic breakpoints")
+    p = _method(methods, "sensor", "piecewise-linear sensor calibration with automatic breakpoints")
     _common(p, "gap_m,sensor_V")
     p.add_argument("--zones", type=int, default=3, metavar="N", help="number of linear zones (1-5, default 3)")
     p.add_argument("--bandwidth-hz", type=float, metavar="HZ", help="sensor bandwidth (Hz) for the rig fragment")
