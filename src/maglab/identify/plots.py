@@ -85,18 +85,23 @@ def _coil_step(result):
 
 
 def _driver(result):
-    figure, left, right = _figure(f"Driver {Path(result.file).name}")
+    rows = len(result.fits)
+    figure = Figure(figsize=(10, 3.4 * rows), layout="constrained")
+    figure.suptitle(f"Driver {Path(result.file).name}")
     u = np.asarray(result.driver_input_V)
-    for column, fit in result.fits.items():
+    for axes, (column, fit) in zip(figure.subplots(rows, 2, squeeze=False), result.fits.items()):
+        left, right = axes
         gain, offset = list(fit)[:2]
         unit = column.rsplit("_", 1)[1]
-        left.plot(u, result.outputs[column], "o", label=f"{column}: {fit[gain]:.5g} U_d + {fit[offset]:.4g}")
-        left.plot(u, fit[gain] * u + fit[offset], "-")
-        right.plot(u, fit[f"residuals_{unit}"], "o", label=f"{column}, rms {fit[f'rms_{unit}']:.3g} {unit}")
-    left.set(xlabel="driver input (V)", ylabel="output (V or A)")
-    left.legend(fontsize=8)
-    right.set(xlabel="driver input (V)", ylabel="residual (V or A)")
-    right.legend(fontsize=8)
+        left.plot(u, result.outputs[column], "o", label="points")
+        left.plot(u, fit[gain] * u + fit[offset], "-", label=f"{fit[gain]:.5g} U_d + {fit[offset]:.4g}")
+        left.set(xlabel="driver input (V)", ylabel=f"{column} ({unit})")
+        left.legend(fontsize=8)
+        right.plot(u, fit[f"residuals_{unit}"], "o")
+        right.axhline(0.0, color="black", linewidth=0.8)
+        right.set(xlabel="driver input (V)", ylabel=f"residual ({unit})", title=f"rms {fit[f'rms_{unit}']:.3g} {unit}")
+        for ax in axes:
+            ax.grid(True, alpha=0.4)
     return figure
 
 
