@@ -118,3 +118,16 @@ def test_fragment_refusal_writes_nothing(tmp_path, capsys):
     assert status == 2
     assert "direct fit gives" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_spreadsheet_export_with_bom_and_crlf_reads(tmp_path):
+    path = tmp_path / "excel.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + MUDRY.replace("\n", "\r\n").encode())
+    assert identify_force_field(path).ki_N_per_A == pytest.approx(identify_force_field(
+        bundled_data_path("mudry_force_field.csv")).ki_N_per_A, rel=1e-15)
+
+
+def test_semicolon_separated_file_is_a_clear_error(tmp_path):
+    path = _write(tmp_path, MUDRY.replace(",", ";"))
+    with pytest.raises(DataError, match=r"missing column 'gap_m' \(columns found: gap_m;n_masses"):
+        identify_force_field(path)

@@ -64,7 +64,7 @@ def read_table(path, required, optional=(), may_be_empty=()):
     path = Path(path)
     name = path.name
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # tolerate the BOM spreadsheets write
     except FileNotFoundError:
         raise DataError(f"The measurement file '{path}' does not exist.") from None
     except (OSError, UnicodeDecodeError) as error:
