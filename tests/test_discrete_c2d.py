@@ -7,6 +7,8 @@ import control
 import numpy as np
 import pytest
 import scipy.linalg
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from maglab.discrete import (DifferenceEquationRunner, SamplingRuleWarning, check_sampling_rule, continuous_zpk,
                              discretize)
@@ -206,3 +208,42 @@ def test_bad_input_is_one_clear_error(kwargs, fragment):
     with pytest.raises(DiscretizationError, match=None) as info:
         discretize(**kwargs)
     assert fragment in str(info.value)
+
+
+def _random_roots(draw_values, at_most=None):
+    """Conjugate-closed roots from (kind, a, b) triples: real root -a, or pair -a +- jb (rad/s)."""
+    roots = []
+    for kind, a, b in draw_values:
+        if at_most is not None and len(roots) + (2 if kind else 1) > at_most:
+            continue
+        if kind:
+            roots.extend([complex(-a, b), complex(-a, -b)])
+        else:
+            roots.append(complex(-a, 0.0))
+    return roots
+
+
+root_triples = st.lists(st.tuples(st.booleans(), st.floats(0.5, 400.0), st.floats(1.0, 300.0)),
+                        min_size=1, max_size=3)
+
+
+@settings(max_examples=40, deadline=None)
+@given(poles=root_triples, zeros=root_triples, gain=st.floats(-100.0, 100.0).filter(lambda g: abs(g) > 0.01),
+       fine=st.booleans())
+def test_tustin_is_the_bilinear_substitution_for_random_controllers(poles, zeros, gain, fine):
+    p = _random_roots(poles)
+    z = _random_roots(zeros, at_most=len(p))
+    T = 0.002
+    num = gain * np.real(np.poly(z)) if z else np.array([gain])
+    controller = control.tf(num, np.real(np.poly(p)))
+    deq = quiet_discretize(controller, T, "tustin", sections=fine)
+    zz = np.exp(1j * np.linspace(0.05, 3.0, 25))
+    ss = 2.0 / T * (zz - 1) / (zz + 1)
+    expected = gain * np.prod([ss - r for r in z], axis=0) / np.prod([ss - r for r in p], axis=0)
+    assert np.allclose(deq.response(zz), expected, rtol=1e-7, atol=0)
+    assert all(sec.order in (1, 2) for sec in deq.sections)
+    assert deq.order <= len(p)  # equal pole-zero pairs cancel
+    # matched: the poles are exactly e^{pT}
+    matched = quiet_discretize(controller, T, "matched", sections=fine)
+    if matched.order == len(p):
+        assert np.allclose(np.sort_complex(matched.poles()), np.sort_complex(np.exp(np.array(p) * T)), rtol=1e-9)
