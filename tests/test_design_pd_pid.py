@@ -8,7 +8,7 @@ import pytest
 
 from maglab.design import mudry_pd, mudry_pd_gains, pd_filtered, pid, pid_controller, pid_pole_placement, thesis_plant
 from maglab.design.base import closed_loop_poles
-from maglab.errors import AnalysisError, DesignError
+from maglab.errors import DesignError
 
 MUDRY = dict(mass_kg=12.5e-3, kz_N_per_m=12.0, ki_N_per_A=0.66)
 
@@ -74,9 +74,6 @@ def test_pid_controller_formula():
     assert complex(c(s)) == pytest.approx(expected, rel=1e-12)
 
 
-@pytest.mark.xfail(raises=AnalysisError, strict=False,
-                   reason="maglab.lti.zpk._section_ss realizes two-real-pole sections with c2 = b0 + b1 p1 "
-                          "(should be b0 + b1 p2); the lti analysis then disagrees with the true poles")
 def test_pid_pole_placement_is_exact_on_the_second_order_plant():
     from maglab.plant import mudry_reduced_model
 

@@ -10,7 +10,7 @@ import control
 import numpy as np
 
 from maglab.errors import DesignError
-from maglab.lti import Loop, analyze
+from maglab.lti import Loop, Zpk, analyze
 from maglab.validate import check_real
 
 OWNER = "the design"
@@ -99,10 +99,13 @@ def ensure_stable(plant, controller, name):
     return poles
 
 
-def tf_to_dict(sys):
-    """Plain-data view of a SISO TransferFunction: coefficients (descending powers), zeros, poles, gain."""
+def tf_to_dict(sys, factors=None):
+    """Plain-data view of a SISO TransferFunction: coefficients (descending powers), zeros, poles, gain.
+
+    ``factors`` (a Zpk of the same system) gives exact roots where the expanded polynomial would split
+    repeated ones."""
     num, den = polys(sys)
-    zeros, poles, gain = zpk_data(sys)
+    zeros, poles, gain = (factors.zeros, factors.poles, factors.gain) if factors is not None else zpk_data(sys)
     return {"num": num.tolist(), "den": den.tolist(), "zeros": list(zeros), "poles": list(poles),
             "high_frequency_gain": gain, "dc_gain": float(np.real(control.dcgain(sys)))}
 
@@ -123,18 +126,21 @@ class Design:
     analysis: object
     prefilter: control.TransferFunction | None = None
     notes: tuple = field(default=())
+    controller_zpk: Zpk | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self):
         """Plain-data view (the ``maglab design --json`` contract)."""
         return {"name": self.name, "spec": dict(self.spec), "parameters": dict(self.parameters),
-                "controller": tf_to_dict(self.controller), "plant": tf_to_dict(self.plant),
+                "controller": tf_to_dict(self.controller, self.controller_zpk), "plant": tf_to_dict(self.plant),
                 "prefilter": None if self.prefilter is None else tf_to_dict(self.prefilter),
                 "analysis": None if self.analysis is None else self.analysis.to_dict(),
                 "notes": list(self.notes)}
 
 
 def analyze_loop(plant, controller, prefilter=None):
-    """The :class:`maglab.lti.LoopAnalysis` of the unity negative-feedback loop (prefilter on the reference)."""
+    """The :class:`maglab.lti.LoopAnalysis` of the unity negative-feedback loop (prefilter on the reference).
+
+    ``controller`` may be a TransferFunction or the designer's Zpk (better conditioned)."""
     return analyze(Loop(plant=plant, controller=controller, prefilter=prefilter))
 
 
@@ -142,11 +148,14 @@ def make_design(name, plant, controller, spec, parameters, prefilter=None, notes
                 require_proper=True):
     """Check ``controller`` (proper, closed loop stable) and wrap it in a :class:`Design` with its analysis.
 
-    ``analyze=False`` skips the loop analysis (for searches that evaluate many candidates in batch).
+    ``controller`` may be a Zpk (kept as ``controller_zpk``, exported as a TransferFunction); ``analyze=False``
+    skips the loop analysis (for searches that evaluate many candidates in batch).
     """
+    factors = controller if isinstance(controller, Zpk) else None
+    controller = factors.to_tf() if factors is not None else controller
     if require_proper:
         ensure_proper(controller, name)
     ensure_stable(plant, controller, name)
-    analysis = analyze_loop(plant, controller, prefilter) if analyze else None
+    analysis = analyze_loop(plant, factors if factors is not None else controller, prefilter) if analyze else None
     return Design(name=name, controller=controller, plant=plant, spec=dict(spec), parameters=dict(parameters),
-                  analysis=analysis, prefilter=prefilter, notes=tuple(notes))
+                  analysis=analysis, prefilter=prefilter, notes=tuple(notes), controller_zpk=factors)

@@ -15,8 +15,6 @@ so the unstable poles of P stay in the loop (P2) and are never cancelled. ``Ks``
 The sign and the admissible Ks come from the Nyquist gain range (4.31-4.34, 4.57-4.60), computed.
 """
 
-import numpy as np
-
 from maglab.design.base import as_tf, check_finite_params, make_design
 from maglab.design.factor import factor_plant, stabilizing_gain_range
 from maglab.errors import DesignError
@@ -114,9 +112,10 @@ def bmethod(plant, ks, *, omega2_rad_s, k=None, s0_rad_s=None, q=None, omega1_ra
                    "ks_range": [list(i) for i in ranges[sign].intervals]})
     spec = {"ks": ks, **{key: params[key] for key in ("omega2_rad_s", "k", "s0_rad_s", "q", "omega1_rad_s",
                                                       "static_error_lag", "leads")}}
-    notes = (f"Loop J = {sign:+d} * Ks * P2u * shape with P2 poles {list(np.round(factors.p2.poles, 6))}, "
-             f"zeros {list(np.round(factors.p2.zeros, 6))}.",)
-    return make_design("bmethod", plant, controller.to_tf(), spec, params, notes=notes, analyze=analyze)
+    roots = lambda r: ", ".join(f"{complex(x):.6g}" for x in r) or "none"  # noqa: E731
+    notes = (f"Loop J = {sign:+d} Ks P2u J1 J11 J2 J3; P2 poles: {roots(factors.p2.poles)}; "
+             f"P2 zeros: {roots(factors.p2.zeros)}.",)
+    return make_design("bmethod", plant, controller, spec, params, notes=notes, analyze=analyze)
 
 
 def _fmt_intervals(intervals):

@@ -119,7 +119,7 @@ def bmethod_stable(plant, epsilon, M, omega1_rad_s, omega_mu_rad_s=None, q=None,
         raise DesignError(f"Stable-plant Method B could not meet |S| < {epsilon:g} below {w1:g} rad/s and |S| < {M:g} "
                           f"above it (last omega2 = {omega2:.4g} rad/s: max |S| = {check.max_s_low:.4g} / "
                           f"{check.max_s_high:.4g}).")
-    controller = (loop / p).to_tf()
+    controller = loop / p
     spec = {"epsilon": epsilon, "M": M, "omega1_rad_s": w1, "omega_mu_rad_s": omega_mu, "q": q}
     params = {"k": k, "k1": k1, "omega2_rad_s": omega2, "bounds": bounds.to_dict(), "sensitivity": check.to_dict()}
     return make_design("bmethod_stable", plant, controller, spec, params, analyze=analyze)
