@@ -88,9 +88,9 @@ def zoh_zpk(zeros, poles, gain, period_s):
     block[:n, n:] = B * period_s
     phi = scipy.linalg.expm(block)
     Ad, Bd = phi[:n, :n], phi[:n, n:]
-    zd, _, kd = statespace_zpk(Ad, Bd, C, D, discrete=True)
+    zd, _, _ = statespace_zpk(Ad, Bd, C, D, discrete=True)
     pd = clean_roots(np.exp(poles * period_s))
-    # recompute the gain against the exact poles
+    # the gain against the exact poles e^{pT}
     point = np.exp(0.9j)
     response = (C @ np.linalg.solve(point * np.eye(n) - Ad, Bd) + D)[0, 0]
     kd = float(np.real(response / (np.prod(point - zd) / np.prod(point - pd))))
