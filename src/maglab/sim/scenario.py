@@ -68,8 +68,9 @@ class Scenario:
 
     def to_dict(self):
         """The scenario as plain data (the tables as given, disturbances as a list)."""
-        out = {"scenario": {"name": self.name, "description": self.description, "rig": self.rig,
-                            "duration_s": self.duration_s, "seed": self.seed}}
+        out = {"scenario": {"name": self.name, "rig": self.rig, "duration_s": self.duration_s, "seed": self.seed}}
+        if self.description:
+            out["scenario"]["description"] = self.description
         for table in ("operating_point", "controller", "sampling", "reference", "sensor", "dac", "driver",
                       "integration"):
             if getattr(self, table):
