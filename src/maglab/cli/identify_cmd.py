@@ -4,12 +4,10 @@ With ``--out DIR`` each method also writes ``<method>.toml`` (a rig fragment), `
 and ``<method>_residuals.png``, each atomically and only once everything has been computed.
 """
 
-import os
 import sys
-import tempfile
 from pathlib import Path
 
-from maglab.cli.common import add_json_flag, dumps, emit, write_text_atomic
+from maglab.cli.common import add_json_flag, dumps, emit, write_bytes_atomic, write_text_atomic
 from maglab.errors import DataError
 from maglab.identify import (
     fragment_toml,
@@ -115,18 +113,6 @@ _RENDER = {"force-field": _render_force_field, "equilibrium": _render_equilibriu
            "driver": _render_driver, "sensor": _render_sensor}
 
 
-def _write_bytes_atomic(path, data):
-    """Write ``data`` to ``path`` through a temporary file in the same folder (binary twin of write_text_atomic)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _run(args, method, result, fragment_options):
     summary = result.to_dict()
     written = []
@@ -140,7 +126,7 @@ def _run(args, method, result, fragment_options):
         try:
             write_text_atomic(out / f"{method}.toml", toml_text)
             write_text_atomic(out / f"{method}.json", json_text)
-            _write_bytes_atomic(out / f"{method}_residuals.png", png)
+            write_bytes_atomic(out / f"{method}_residuals.png", png)
         except OSError as error:
             raise DataError(f"Cannot write the results into '{out}': {error.strerror or error}.") from None
         written = [str(out / name) for name in (f"{method}.toml", f"{method}.json", f"{method}_residuals.png")]

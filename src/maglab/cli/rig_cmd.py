@@ -1,31 +1,8 @@
 """``maglab rig show [RIG]``: a rig's parameters, both magnet parameterizations, and where each value comes from."""
 
-from dataclasses import asdict
-
 from maglab.cli.common import add_json_flag, emit
 from maglab.rig import DEFAULT_RIG, bundled_rig_names, load_rig
-
-
-def rig_summary(rig):
-    """The rig as a JSON-ready dict (SI units, unit in every key)."""
-    magnet = {"law": rig.magnet.name, **asdict(rig.magnet)}
-    if rig.magnet.name == "reluctance":
-        magnet.update(gamma=rig.magnet.gamma, a_m=rig.magnet.a_m, delta_L_max_H=rig.magnet.delta_L_max_H)
-    driver = {"mode": rig.driver.mode, **asdict(rig.driver)}
-    return {
-        "name": rig.name,
-        "description": rig.description,
-        "mass_kg": rig.mass_kg,
-        "gravity_m_per_s2": rig.gravity_m_per_s2,
-        "magnet": magnet,
-        "coil_resistance_ohm": rig.coil_resistance_ohm,
-        "driver": driver,
-        "z_max_m": rig.z_max_m,
-        "z0_m": rig.z0_m,
-        "sample_period_s": rig.sample_period_s,
-        "sensor": asdict(rig.sensor) if rig.sensor is not None else None,
-        "sources": rig.sources,
-    }
+from maglab.rig.summary import rig_summary
 
 
 def _render(summary):
