@@ -167,3 +167,18 @@ def test_bandwidth_reading_of_the_sampling_rule():
     assert check.max_period_s == pytest.approx(2 * math.pi / (5 * w_bt))
     # met at 10 ms, and yet the Tustin loop is (barely) unstable there: the rule is not sufficient
     assert check.ok and not analyze_discrete_loop(quiet(C488, 0.01, "tustin"), P361).stable
+
+
+def test_discretize_and_analyze_takes_a_design():
+    from maglab.design.thesis import thesis_controller_design
+    from maglab.discrete import discretize_and_analyze
+
+    design = thesis_controller_design("4.88", analyze=False)
+    study = discretize_and_analyze(design, 0.001)
+    assert study.loop is not None and study.loop.stable and study.sampling_bandwidth.ok
+    assert study.loop.frequency.phase_margin_deg == pytest.approx(59.3, abs=0.5)
+    assert study.to_dict()["difference_equation"] == study.difference_equation.to_dict()
+    with pytest.raises(DiscretizationError, match=r"unstable at T = 0.01 s .*\|z\| = 1.00296"):
+        discretize_and_analyze(design, 0.01, require_stable=True)
+    alone = discretize_and_analyze(C488, 0.01)
+    assert alone.loop is None and alone.sampling_bandwidth is None and not alone.sampling.ok

@@ -3,15 +3,12 @@ sampled loop's metrics, coefficient sensitivity, and exports (JSON coefficients,
 
 import math
 import sys
-import warnings
 from pathlib import Path
 
 from maglab.cli.common import add_json_flag, emit, write_text_atomic
-from maglab.discrete import (METHODS, SamplingRuleWarning, check_sampling_rule, check_sampling_rule_bandwidth,
-                             discretize)
+from maglab.discrete import METHODS
 from maglab.discrete.export import c_source, coefficients_json, difference_equations_text
-from maglab.discrete.loop import analyze_discrete_loop
-from maglab.discrete.sensitivity import coefficient_sensitivity
+from maglab.discrete.summary import discretize_and_analyze
 from maglab.errors import DiscretizationError
 from maglab.lti.expr import parse_zpk
 
@@ -45,7 +42,7 @@ def _fmt(value, spec=".4g", unit=""):
 
 def _render(result):
     lines = [result["sampling"]["message"]]
-    if "sampling_bandwidth" in result:
+    if result["sampling_bandwidth"]:
         lines.append(result["sampling_bandwidth"]["message"])
     lines.append("")
     lines.append(result["difference_equations"].rstrip())
@@ -79,36 +76,24 @@ def _run(args):
     if args.z0 is not None and not args.rig:
         raise DiscretizationError("The '--z0' option needs --rig (it is the operating gap of the rig's model).")
     controller, plant = _controller_and_plant(args)
-    limits = None if args.limits is None else tuple(args.limits)
-    rule = check_sampling_rule(controller, args.period)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", SamplingRuleWarning)  # reported below, with the numbers
-        deq = discretize(controller, args.period, method=args.method, prewarp_rad_s=args.prewarp,
-                         sections=not args.packed, limits=limits)
-    if not rule.ok:
-        sys.stderr.write(f"maglab: warning: {rule.message}\n")
-    result = {"method": args.method, "prewarp_rad_s": args.prewarp, "sampling": rule.to_dict(),
-              "difference_equation": deq.to_dict(), "difference_equations": difference_equations_text(deq),
-              "sensitivity": coefficient_sensitivity(deq).to_dict()}
-    if plant is not None:
-        loop = analyze_discrete_loop(deq, plant, delay_samples=args.delay_samples, sampling=rule)
-        result["sampling_bandwidth"] = check_sampling_rule_bandwidth(controller, plant, args.period).to_dict()
-        if not loop.stable:
-            worst = max(loop.closed_loop_poles_z, key=abs)
-            raise DiscretizationError(
-                f"The sampled loop is unstable at T = {args.period:g} s with method {args.method!r}: closed-loop "
-                f"pole at z = {worst.real:.6g}{worst.imag:+.6g}j, |z| = {abs(worst):.6g} > 1 ({rule.message}).")
-        result["loop"] = loop.to_dict()
+    study = discretize_and_analyze(controller, args.period, method=args.method, prewarp_rad_s=args.prewarp,
+                                   sections=not args.packed, limits=None if args.limits is None else tuple(args.limits),
+                                   plant=plant, delay_samples=args.delay_samples, require_stable=True)
+    deq = study.difference_equation
+    files = {}
     if args.c_out:
-        files = c_source(deq, args.name)
-        files[f"{args.name}.json"] = coefficients_json(deq, method=args.method, prewarp_rad_s=args.prewarp)
-        files[f"{args.name}.txt"] = result["difference_equations"]
         out = Path(args.c_out)
         if out.exists() and not out.is_dir():
             raise DiscretizationError(f"The '--c-out' option must be a directory. Got the file {str(out)!r}.")
-        for filename, text in files.items():
-            write_text_atomic(out / filename, text)
-        result["written"] = [str(out / f) for f in files]
+        files = c_source(deq, args.name)
+        files[f"{args.name}.json"] = coefficients_json(deq, method=args.method, prewarp_rad_s=args.prewarp)
+        files[f"{args.name}.txt"] = difference_equations_text(deq)
+    if not study.sampling.ok:
+        sys.stderr.write(f"maglab: warning: {study.sampling.message}\n")
+    for filename, text in files.items():
+        write_text_atomic(Path(args.c_out) / filename, text)
+    result = study.to_dict()
+    result["written"] = [str(Path(args.c_out) / f) for f in files]
     emit(args, result, _render)
 
 

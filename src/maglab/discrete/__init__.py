@@ -10,8 +10,10 @@ from maglab.discrete.c2d import METHODS, discretize
 from maglab.discrete.sampling import (SamplingRuleCheck, SamplingRuleWarning, check_sampling_rule,
                                      check_sampling_rule_bandwidth)
 from maglab.discrete.sections import DifferenceEquation, DifferenceEquationRunner, Section
+from maglab.discrete.summary import DiscretizationResult, discretize_and_analyze
 from maglab.discrete.zpk import continuous_zpk
 
 __all__ = ["METHODS", "discretize", "SamplingRuleCheck", "SamplingRuleWarning", "check_sampling_rule",
            "check_sampling_rule_bandwidth",
-           "DifferenceEquation", "DifferenceEquationRunner", "Section", "continuous_zpk"]
+           "DifferenceEquation", "DifferenceEquationRunner", "Section", "continuous_zpk",
+           "DiscretizationResult", "discretize_and_analyze"]
