@@ -110,3 +110,17 @@ def test_cli_bad_scenario_is_one_line_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "'scenario.foo'" in err
     assert not out.exists()
+
+
+def test_parquet_series_when_pyarrow_is_installed():
+    pq = pytest.importorskip("pyarrow.parquet")
+    import io
+
+    from maglab.sim.output import parquet_bytes, series_csv_text
+
+    result = simulate(scenario_from_dict(_with(scenario={"duration_s": 0.05})))
+    table = pq.read_table(io.BytesIO(parquet_bytes(result)))
+    assert table.column_names == list(result.series)
+    assert np.array_equal(table.column("gap_m").to_numpy(), result.series["gap_m"])
+    csv = np.loadtxt(io.StringIO(series_csv_text(result)), delimiter=",", skiprows=1)
+    assert np.allclose(csv[:, 2], result.series["gap_m"], rtol=1e-9)
