@@ -121,6 +121,10 @@ def test_slow_sampling_is_reported_unstable():
 def test_w_plane_stability_agrees_with_the_eigenvalues(T, method):
     a = analyze_discrete_loop(quiet(C488, T, method), P361)
     assert a.frequency.closed_loop_stable == a.stable == (a.max_pole_magnitude < 1)
+    # Nyquist around the unit circle: Z = P - N counts the closed-loop poles outside it
+    outside = int(np.sum(np.abs(np.array(a.closed_loop_poles_z)) > 1))
+    assert a.nyquist.closed_loop_rhp_poles == outside
+    assert a.nyquist.open_loop_rhp_poles == 1  # the plant's unstable pole, e^{30.5 T} > 1
 
 
 def test_bad_loop_inputs():

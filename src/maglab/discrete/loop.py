@@ -3,7 +3,8 @@
 maglab.lti works on continuous-time systems only. This thin adapter maps the discrete loop J(z) to the
 w-plane with the exact bilinear change of variable z = (1 + wT/2)/(1 - wT/2): the unit circle becomes the
 imaginary axis (z = e^{j w T} <-> w = j (2/T) tan(w T/2)), the inside of the unit circle the left half
-plane, so stability, every gain and phase margin, Ms and Mt are *the same numbers* as for J(z); only the
+plane, so stability, the Nyquist encirclement count (around the unit circle), every gain and phase margin,
+Ms and Mt are *the same numbers* as for J(z); only the
 frequencies are warped back with w = (2/T) atan(nu T/2). The delay margin is recomputed in seconds from
 the unwarped crossover frequencies. Step metrics are computed on the samples of the closed-loop step
 response (y at the sampling instants; the inter-sample ripple is the simulator's job), with the same
@@ -22,6 +23,7 @@ from maglab.discrete.sampling import SamplingRuleCheck
 from maglab.discrete.sections import DifferenceEquation
 from maglab.errors import AnalysisError, DiscretizationError
 from maglab.lti import StepMetrics, frequency_metrics
+from maglab.lti.nyquist import nyquist_stability
 from maglab.lti.zpk import as_zpk, to_ss_arrays, zpk
 from maglab.validate import check_int, check_real
 
@@ -39,6 +41,7 @@ class DiscreteLoopAnalysis:
     max_pole_magnitude: float
     stable: bool
     frequency: object  # maglab.lti.FrequencyMetrics with frequencies in rad/s of the sampled loop
+    nyquist: object  # maglab.lti NyquistStability: poles outside the unit circle, encirclements of -1
     step: StepMetrics
     sampling: SamplingRuleCheck | None = None
 
@@ -46,7 +49,8 @@ class DiscreteLoopAnalysis:
         return {"period_s": self.period_s, "delay_samples": self.delay_samples,
                 "closed_loop_poles_z": [complex(p) for p in self.closed_loop_poles_z],
                 "max_pole_magnitude": self.max_pole_magnitude, "stable": self.stable,
-                "frequency": self.frequency.to_dict(), "step": self.step.to_dict(),
+                "frequency": self.frequency.to_dict(), "nyquist": self.nyquist.to_dict(),
+                "step": self.step.to_dict(),
                 "sampling": self.sampling.to_dict() if self.sampling else None}
 
 
@@ -97,8 +101,8 @@ def _unwarp(nu, period_s):
     return float(2.0 / period_s * np.arctan(nu * period_s / 2.0))
 
 
-def _frequency_metrics(zeros, poles, gain, period_s):
-    fm = frequency_metrics(_w_plane(zeros, poles, gain, period_s))
+def _frequency_metrics(J_w, period_s):
+    fm = frequency_metrics(J_w)
 
     def u(nu):
         return _unwarp(nu, period_s)
@@ -225,8 +229,10 @@ def analyze_discrete_loop(deq, plant, delay_samples=0, band=0.02, sampling=None)
     cl_poles = clean_roots(np.linalg.eigvals(A)) if A.size else np.zeros(0, complex)
     rho = float(np.max(np.abs(cl_poles))) if cl_poles.size else 0.0
     stable = rho < 1.0
-    freq = _frequency_metrics(clean_roots(zeros), clean_roots(poles), ck * pk, T)
+    J_w = _w_plane(clean_roots(zeros), clean_roots(poles), ck * pk, T)
+    freq = _frequency_metrics(J_w, T)
+    nyquist = nyquist_stability(J_w)
     step = _step_samples_metrics(A, B, C, D, T, band, stable, cl_poles)
     return DiscreteLoopAnalysis(period_s=T, delay_samples=delay_samples, closed_loop_poles_z=tuple(cl_poles),
-                                max_pole_magnitude=rho, stable=stable, frequency=freq, step=step,
-                                sampling=sampling)
+                                max_pole_magnitude=rho, stable=stable, frequency=freq, nyquist=nyquist,
+                                step=step, sampling=sampling)
