@@ -126,3 +126,21 @@ def test_python_path_for_uncompiled_laws_agrees_with_the_kernel(tmp_path):
     assert np.abs(z_fast - z_ref).max() < 1e-6
     assert np.abs(z_slow - z_ref).max() < 1e-6
     assert z_ref.max() > 0.0063
+
+
+def test_sensor_delay_is_whole_samples():
+    result = simulate(_scenario(sensor={"kind": "laser", "delay_samples": 2},
+                                reference={"kind": "step", "step_m": 0.0005, "time_s": 0.05}))
+    z, measured = result.series["gap_m"], result.series["measured_gap_m"]
+    assert np.array_equal(measured[2:], z[:-2])
+    assert measured[0] == measured[1] == z[0]
+
+
+def test_coaxial_lasers_average_two_noisy_readings():
+    """z_c = (d + x1 - x2)/2 halves the variance of one laser: the gap estimate's noise is sigma / sqrt(2)."""
+    sigma = 2e-6
+    result = simulate(_scenario(controller={"design": "pid"}, scenario={"duration_s": 2.0, "seed": 5},
+                                sensor={"kind": "coaxial_lasers", "distance_m": 0.08, "noise_rms_m": sigma}))
+    residual = result.series["measured_gap_m"] - result.series["gap_m"]
+    assert np.std(residual) == pytest.approx(sigma / np.sqrt(2.0), rel=0.1)
+    assert result.metrics.levitated

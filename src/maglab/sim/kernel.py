@@ -14,11 +14,11 @@ from numba import njit
 
 from maglab.sim.sensors import coaxial_centre_m, curve_gap_m, curve_output, quantize
 
-# Indices into the parameter vector (see maglab.sim.twin.kernel_parameters).
-P_MASS, P_G, P_KF, P_KL, P_K2, P_L0, P_R, P_EMF = 0, 1, 2, 3, 4, 5, 6, 7
-P_DGAIN, P_DOFF, P_DMIN, P_DMAX, P_DRV_WB, P_CURRENT_MODE, P_CUR_WB = 8, 9, 10, 11, 12, 13, 14
-P_SENS_WB, P_ZMAX, P_RIPPLE_A, P_RIPPLE_W, P_RIPPLE_PHI = 15, 16, 17, 18, 19
-N_PARAMS = 20
+# Indices into the parameter vector (see maglab.sim.setup.kernel_parameters; the moving mass is per sample).
+P_G, P_KF, P_KL, P_K2, P_L0, P_R, P_EMF = 0, 1, 2, 3, 4, 5, 6
+P_DGAIN, P_DOFF, P_DMIN, P_DMAX, P_DRV_WB, P_CURRENT_MODE, P_CUR_WB = 7, 8, 9, 10, 11, 12, 13
+P_SENS_WB, P_ZMAX, P_RIPPLE_A, P_RIPPLE_W, P_RIPPLE_PHI = 14, 15, 16, 17, 18
+N_PARAMS = 19
 # Indices into the digital-side vector.
 D_ADC_LO, D_ADC_HI, D_ADC_BITS, D_DAC_LO, D_DAC_HI, D_DAC_BITS, D_COAXIAL = 0, 1, 2, 3, 4, 5, 6
 D_COAX_D, D_BALL_D, D_U0, D_ANTI_WINDUP, D_GAIN = 7, 8, 9, 10, 11

@@ -224,7 +224,7 @@ def kernel_parameters(rig, driver_bandwidth_Hz, sensor_bandwidth_Hz, ripple):
         p[K.P_KF], p[K.P_KL], p[K.P_K2], p[K.P_L0], p[K.P_EMF] = law.k1_H_m, law.k1_H_m, law.k2_m, law.L0_H, 1.0
     elif law.name == "constant_inductance":
         p[K.P_KF], p[K.P_KL], p[K.P_K2], p[K.P_L0] = 2.0 * law.k_N_m2_per_A2, 0.0, law.z_offset_m, law.L_H
-    p[K.P_MASS], p[K.P_G], p[K.P_R] = rig.mass_kg, rig.gravity_m_per_s2, rig.coil_resistance_ohm
+    p[K.P_G], p[K.P_R] = rig.gravity_m_per_s2, rig.coil_resistance_ohm
     drv = rig.driver
     if drv.mode == "current":
         p[K.P_DGAIN], p[K.P_DOFF], p[K.P_DMIN], p[K.P_DMAX] = drv.gain_A_per_V, drv.offset_A, drv.output_min_A, \
