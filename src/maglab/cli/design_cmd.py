@@ -178,7 +178,7 @@ def register(subparsers):
     add_plant_arguments(lead)
     lead.add_argument("--phi-max", type=float, help="phase at omega_max (deg; < 0 for a lag)")
     lead.add_argument("--omega-max", type=float, help="frequency of the phase extremum (rad/s)")
-    lead.add_argument("--controller", metavar="EXPR", help="controller C(s) to improve")
+    lead.add_argument("--controller", metavar="EXPR", help="controller C(s) to improve (write --controller=EXPR when EXPR starts with -)")
     lead.add_argument("--pm-increase", type=float, help="phase-margin increase (deg)")
     lead.add_argument("--thesis-rule", action="store_true",
                       help="centre the lead on the present crossover (thesis 4.4.1.2) instead of the new one")

@@ -53,7 +53,7 @@ def register(subparsers):
     parser.add_argument("kind", choices=["lowpass", "lag", "deductive", "staircase", "geometric", "feedforward"],
                         help="what to design")
     add_plant_arguments(parser)
-    parser.add_argument("--controller", metavar="EXPR", help="the loop's controller C(s) (lowpass, lag, deductive)")
+    parser.add_argument("--controller", metavar="EXPR", help="the loop's controller C(s) (lowpass, lag, deductive); --controller=EXPR if it starts with -")
     parser.add_argument("--band", type=float, default=0.02, help="settling band (default 0.02)")
     parser.add_argument("--max-overshoot", type=float, default=1.0, help="overshoot limit in %% (default 1)")
     parser.add_argument("--levels", type=int, default=20, help="number of steps (staircase, geometric)")

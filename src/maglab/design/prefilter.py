@@ -3,7 +3,8 @@ prefilter, and the first-order low-pass and lag prefilters with their corners op
 
 LTI prefilters F act on the reference: ``y/r = F T``. Their optimizers minimize the settling time of ``F T``
 (maglab.lti.step_metrics, same band as everywhere) under an overshoot limit; settling time is a discontinuous
-function of the corners, so the search is a log grid refined twice around the best point (no gradients).
+function of the corners, so the search is a log grid refined twice around the best point, then (lag) a
+Nelder-Mead polish in log coordinates (no gradients).
 Staircase prefilters are signals (sums of delayed steps), not rational transfer functions.
 """
 
@@ -11,6 +12,7 @@ from dataclasses import dataclass
 
 import control
 import numpy as np
+import scipy.optimize
 
 from maglab.design.base import Design, analyze_loop
 from maglab.errors import DesignError
@@ -22,6 +24,7 @@ GRID_POINTS = 48
 LAG_GRID_POINTS = 12
 LAG_REFINE_POINTS = 9
 REFINEMENTS = 2
+POLISH_EVALUATIONS = 300
 
 
 def _closed_loop_T(design):
@@ -59,6 +62,18 @@ def _grid_search(evaluate, axes, refine_points, refinements=REFINEMENTS):
         half = 0.5 / 3**level  # decades either side of the best point
         axes = [p * np.logspace(-half, half, refine_points) for p in best_point]
     return best_value, best_point
+
+
+def _polish(evaluate, point, value, cap):
+    """Nelder-Mead in log coordinates from the grid optimum (infeasible points cost ``cap``); keeps the better."""
+    start = np.log(np.asarray(point, dtype=float))
+    simplex = start + np.vstack([np.zeros(len(start)), 0.3 * np.eye(len(start))])
+    res = scipy.optimize.minimize(lambda x: min(evaluate(*np.exp(x)), cap), start, method="Nelder-Mead",
+                                  options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-7,
+                                           "maxfev": POLISH_EVALUATIONS})
+    if res.fun < value:
+        return float(res.fun), tuple(float(v) for v in np.exp(res.x))
+    return value, point
 
 
 def _ensure_improves(kind, base, value, limit):
@@ -110,6 +125,7 @@ def lag_prefilter(design, band=0.02, max_overshoot_pct=1.0):
     if point is None or not np.isfinite(value):
         raise DesignError(f"No lag prefilter keeps the overshoot below {limit:g} % (corners {lo:.3g} to "
                           f"{hi:.3g} rad/s tried).")
+    value, point = _polish(evaluate, point, value, cap=10.0 * base.settling_time_s)
     _ensure_improves("lag", base, value, limit)
     z, p = (float(v) for v in point)
     achieved = step_metrics(T * zpk([-z], [-p], p / z), band=band)

@@ -1,0 +1,87 @@
+"""``maglab design`` and ``maglab prefilter``: JSON contracts, text output, one-line errors with exit status 2."""
+
+import json
+
+import pytest
+
+from maglab.cli.main import main
+
+PLANT = "zpk([], [30.5122, -31.3407, -184.378], -7817.5)"
+
+
+def run(capsys, *argv):
+    status = main(list(argv))
+    out = capsys.readouterr()
+    return status, out.out, out.err
+
+
+def test_design_pd_mudry_json(capsys):
+    status, out, err = run(capsys, "design", "pd", "--mass-kg", "0.0125", "--kz", "12", "--ki", "0.66", "--json")
+    assert status == 0 and err == ""
+    data = json.loads(out)
+    assert data["name"] == "mudry_pd"
+    assert data["parameters"]["kp_A_per_m"] == pytest.approx(53.0, abs=0.05)
+    assert abs(1 - data["analysis"]["step"]["final_value"]) > 0.5
+
+
+def test_design_bmethod_table_44_text_and_json(capsys):
+    args = ["design", "bmethod", "--plant", PLANT, "--ks", "270", "--omega2", "3000", "--k", "3",
+            "--s1", "3", "--p1", "0.019", "--lead", "70,100"]
+    status, out, _ = run(capsys, *args)
+    assert status == 0 and "PM 60.28 deg" in out
+    status, out, _ = run(capsys, *args, "--json")
+    data = json.loads(out)
+    assert data["analysis"]["margins"]["phase_margin_deg"] == pytest.approx(60.3, abs=0.1)
+    assert data["controller"]["poles"].count({"re": -3000.0, "im": 0.0}) == 3  # exact factors, not split roots
+
+
+def test_design_bmethod_from_the_rig(capsys):
+    status, out, _ = run(capsys, "design", "bmethod", "--rig", "mcgill-2015", "--z0", "0.006", "--ks", "2.62",
+                         "--omega2", "490", "--json")
+    assert status == 0 and json.loads(out)["analysis"]["closed_loop_stable"]
+
+
+def test_design_pid_lead_and_stable_bmethod(capsys):
+    status, out, _ = run(capsys, "design", "pid", "--plant", PLANT, "--omega-n", "40", "--json")
+    assert status == 0 and json.loads(out)["parameters"]["kp"] < 0
+    status, out, _ = run(capsys, "design", "lead", "--phi-max", "15", "--omega-max", "72.5", "--json")
+    assert json.loads(out)["zero_rad_s"] == pytest.approx(55.63, abs=0.01)
+    table41 = "--controller=-59.1344*(1+s/31.3407)*(1+s/184.378)*(490/(s+490))^3"  # C = J/P of Table 4.1 col. 1
+    status, out, _ = run(capsys, "design", "lead", "--plant", PLANT, table41, "--pm-increase", "15", "--json")
+    data = json.loads(out)
+    assert status == 0 and data["analysis"]["margins"]["phase_margin_deg"] == pytest.approx(42.0 + 15.0, abs=0.01)
+    status, out, _ = run(capsys, "design", "bmethod", "--stable", "--plant", "3.6e5/(s^2+24*s+3.6e5)",
+                         "--epsilon", "0.1", "--M", "2", "--omega1", "100", "--json")
+    assert status == 0 and json.loads(out)["parameters"]["sensitivity"]["ok"] is True
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["design", "pid", "--omega-n", "40"], "needs a plant"),
+    (["design", "bmethod", "--plant", "1/(s-1)", "--ks", "0.1", "--omega2", "100"], "Ks = 0.1 does not stabilize"),
+    (["design", "bmethod", "--plant", PLANT, "--ks", "nan", "--omega2", "490"], "'ks'"),
+    (["design", "bmethod", "--stable", "--plant", PLANT, "--epsilon", "0.1", "--M", "2", "--omega1", "10"],
+     "cannot invert P"),
+    (["design", "bmethod", "--plant", PLANT, "--ks", "2", "--omega2", "490", "--lead", "70"], "ZERO,POLE"),
+    (["design", "pd", "--plant", "1/(s-", "--omega-n", "3"], ""),
+    (["prefilter", "lowpass", "--plant", PLANT], "--controller"),
+])
+def test_errors_are_one_line_exit_2(capsys, argv, fragment):
+    status, out, err = run(capsys, *argv)
+    assert status == 2 and out == ""
+    assert err.startswith("maglab: error: ") and err.count("\n") == 1 and fragment in err
+
+
+def test_prefilter_commands(capsys):
+    controller = ("--controller=-6089.58*(1+s/3)/(1+s/0.019)*(1+s/70)/(1+s/100)*(1/(1+s/3000))^3*(1+s/31.3407)*(1+s/184.378)")
+    status, out, _ = run(capsys, "prefilter", "lowpass", "--plant", PLANT, controller, "--json")
+    assert status == 0
+    data = json.loads(out)
+    assert data["analysis"]["step"]["overshoot_pct"] <= 1.0
+    assert data["parameters"]["lowpass_prefilter"]["settling_time_s"] < 0.4
+    status, out, _ = run(capsys, "prefilter", "geometric", "--levels", "3", "--step-s", "0.01", "--json")
+    assert json.loads(out)["levels"] == pytest.approx([0.5, 0.75, 0.875, 1.0])
+    status, out, _ = run(capsys, "prefilter", "staircase", "--levels", "2", "--step-s", "0.05")
+    assert status == 0 and "0.5 at 0 ms" in out
+    status, out, _ = run(capsys, "prefilter", "feedforward", "--plant", PLANT, "--alpha", "10", "--beta", "40",
+                         "--json")
+    assert json.loads(out)["filter_order"] == 2
