@@ -51,6 +51,10 @@ def add_json_flag(parser):
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
 def write_bytes_atomic(path, data):
     """Write ``data`` (bytes) to ``path`` through a temporary file in the same folder, so nothing is half-written."""
     path = Path(path)
@@ -59,6 +63,7 @@ def write_bytes_atomic(path, data):
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
+        os.chmod(tmp, 0o666 & ~_UMASK)   # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
