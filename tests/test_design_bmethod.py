@@ -137,6 +137,32 @@ def test_stable_bmethod_on_a_lightly_damped_double_lag_meets_its_spec(eps, M, w1
     assert np.max(np.abs(1 / (1 + J))) < eps
 
 
+def test_stable_bmethod_unattainable_spec_under_an_omega2_cap():
+    P = 3.6e5 / (s**2 + 2 * 0.02 * 600 * s + 600**2)
+    assert bmethod_stable(P, 0.1, 1.05, 100.0).parameters["omega2_rad_s"] > 1e5  # |S| < 1.05 needs a fast J3
+    with pytest.raises(DesignError, match="needs omega2 > 100000 rad/s"):
+        bmethod_stable(P, 0.1, 1.05, 100.0, omega2_max_rad_s=1e5)
+
+
+def test_bmethod_s0_and_j1_build_the_thesis_loop_4_25():
+    P = thesis_plant(6)
+    # s0 = w1 cancels (4.27): the same loop as without them.
+    a = bmethod(P, 3.0, omega2_rad_s=490, k=3, s0_rad_s=50.0, q=1, omega1_rad_s=50.0, sign=-1, analyze=False)
+    b = bmethod(P, 3.0, omega2_rad_s=490, k=3, sign=-1, analyze=False)
+    pts = np.array([1j, 30j, 300j])
+    assert np.allclose((a.controller_zpk * as_zpk(P))(pts), (b.controller_zpk * as_zpk(P))(pts), rtol=1e-10)
+    # s0 != w1: J = -Ks (1 + s/s0)/(1 + s/w1) (1/(1 + s/w2))^k / (1 - s/a1) (4.25).
+    c = bmethod(P, 3.0, omega2_rad_s=490, k=3, s0_rad_s=20.0, q=1, omega1_rad_s=80.0, sign=-1, analyze=False)
+    expected = -3.0 * (1 + pts / 20) / (1 + pts / 80) / (1 + pts / 490) ** 3 / (1 - pts / A1)
+    assert np.allclose((c.controller_zpk * as_zpk(P))(pts), expected, rtol=1e-10)
+    assert c.parameters["k"] == 3 and c.controller_zpk.relative_degree == 1
+
+
+def test_bmethod_refuses_an_improper_plant():
+    with pytest.raises(DesignError, match="improper"):
+        bmethod((s + 1) ** 2 / (s - 1), 1.0, omega2_rad_s=100)
+
+
 def test_stable_bmethod_refuses_plants_it_cannot_invert():
     with pytest.raises(DesignError, match=r"zero at s = 5.*right half-plane"):
         bmethod_stable((s - 5) / ((s + 1) * (s + 2) * (s + 3)), 0.1, 2.0, 1.0)

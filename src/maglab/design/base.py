@@ -57,13 +57,6 @@ def zpk_data(sys):
     return np.roots(num), np.roots(den), float(num[0] / den[0])
 
 
-def tf_from_zpk(zeros, poles, gain):
-    """A real TransferFunction ``gain prod(s-z)/prod(s-p)`` (conjugate pairs must be complete)."""
-    num = np.real_if_close(np.poly(zeros) if len(zeros) else np.array([1.0]), tol=1e6).real * gain
-    den = np.real_if_close(np.poly(poles) if len(poles) else np.array([1.0]), tol=1e6).real
-    return control.tf(num, den)
-
-
 def closed_loop_poles(plant, controller):
     """Poles of the unity negative-feedback loop of ``controller * plant`` (eigenvalues of a state-space model;
     roots of the characteristic polynomial when the controller alone is improper)."""

@@ -82,10 +82,12 @@ def check_sensitivity_spec(loop, epsilon, M, omega1_rad_s):
     return SensitivityCheck(float(np.max(s_mag(low))), float(np.max(s_mag(high))), float(epsilon), float(M))
 
 
-def bmethod_stable(plant, epsilon, M, omega1_rad_s, omega_mu_rad_s=None, q=None, k=None, analyze=True):
+def bmethod_stable(plant, epsilon, M, omega1_rad_s, omega_mu_rad_s=None, q=None, k=None, omega2_max_rad_s=None,
+                   analyze=True):
     """Design ``C = P^-1 J`` for a stable minimum-phase plant; returns a Design whose parameters hold the bounds,
     the chosen k, k1, omega2 and the sensitivity check. ``q`` defaults to P's relative degree, ``omega_mu`` to
-    the largest pole/zero magnitude of P."""
+    the largest pole/zero magnitude of P. ``omega2_max_rad_s`` caps omega2 (e.g. what the sampling rate allows):
+    a spec that needs more is unattainable (DesignError)."""
     plant = as_tf(plant)
     p = as_zpk(plant)
     unstable = p.poles[p.poles.real >= 0]
@@ -109,7 +111,12 @@ def bmethod_stable(plant, epsilon, M, omega1_rad_s, omega_mu_rad_s=None, q=None,
     k1 = bounds.k1_min * BOUND_MARGIN
     w1 = float(omega1_rad_s)
     omega2 = bounds.omega2_min_rad_s * BOUND_MARGIN
+    cap = np.inf if omega2_max_rad_s is None else check_positive(omega2_max_rad_s, "omega2_max_rad_s", OWNER,
+                                                                  DesignError)
     for _ in range(OMEGA2_STEPS):
+        if omega2 > cap:
+            raise DesignError(f"Stable-plant Method B needs omega2 > {omega2_max_rad_s:g} rad/s (the 'omega2_max_rad_s' "
+                              f"cap) to meet |S| < {epsilon:g} below {w1:g} rad/s and |S| < {M:g} above it.")
         loop = zpk([], [-w1], k1) * low_pass_power(omega2, k)
         check = check_sensitivity_spec(loop, float(epsilon), float(M), w1)
         if check.ok:
