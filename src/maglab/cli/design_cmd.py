@@ -129,7 +129,8 @@ def _bmethod(args):
         needed = [n for n in ("epsilon", "M", "omega1") if getattr(args, n) is None]
         if needed:
             raise DesignError(f"Stable-plant Method B needs --{needed[0]}.")
-        design = bmethod_stable(plant, args.epsilon, args.M, args.omega1, args.omega_mu, args.q, args.k)
+        design = bmethod_stable(plant, args.epsilon, args.M, args.omega1, args.omega_mu, args.q, args.k,
+                                omega2_max_rad_s=args.omega2_max)
     else:
         if args.ks is None or args.omega2 is None:
             raise DesignError("Method B needs --ks and --omega2 (rad/s); use --stable for the stable-plant version.")
@@ -201,6 +202,7 @@ def register(subparsers):
     b.add_argument("--epsilon", type=float, help="|S| bound below omega1 (--stable)")
     b.add_argument("--M", type=float, help="|S| bound above omega1 (--stable)")
     b.add_argument("--omega-mu", type=float, help="attenuation frequency of P (--stable; default from P)")
+    b.add_argument("--omega2-max", type=float, help="largest allowed omega2 (rad/s) for --stable")
     add_json_flag(b)
     b.set_defaults(handler=_bmethod)
 

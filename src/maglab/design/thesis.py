@@ -10,6 +10,7 @@ import control
 
 from maglab.design.base import make_design
 from maglab.design.bmethod import bmethod
+from maglab.design.factor import factor_plant
 from maglab.errors import DesignError
 from maglab.lti import zpk
 
@@ -39,10 +40,15 @@ def thesis_plant(gap_mm=6):
 def thesis_table41_design(ks_table, omega2_rad_s, k=3, plant=None, analyze=True):
     """Table 4.1's loop ``J = Ks (w2/(s + w2))^k / (s - a1)`` (GUIDE errata) as a Method B design.
 
-    With ``P2u = 1/(1 - s/a1)`` this is ``J = -(Ks/a1) P2u J3``: Method B with ks = Ks/a1 and sign -1.
+    With ``P2u = 1/(1 - s/a1)`` this is ``J = -(Ks/a1) P2u J3``: Method B with ks = Ks/a1 and sign -1, a1 the
+    plant's unstable pole (30.5122 rad/s on 3.61).
     """
     plant = thesis_plant(6) if plant is None else plant
-    a1 = THESIS_POLES_6MM[0]
+    unstable = factor_plant(plant).unstable_poles
+    if unstable.size != 1 or unstable[0].imag != 0 or unstable[0].real <= 0:
+        raise DesignError(f"Table 4.1's loop needs a plant with one real unstable pole a1. Got unstable poles "
+                          f"{[complex(p) for p in unstable]} instead.")
+    a1 = float(unstable[0].real)
     return bmethod(plant, ks_table / a1, omega2_rad_s=omega2_rad_s, k=k, sign=-1, analyze=analyze)
 
 
