@@ -1,11 +1,11 @@
 """Benchmark (b) of issue 7: the compiled twin against a per-sample solve_ivp loop, same scenario and trajectory.
 
-    python bench/twin.py [--runs 5] [--scenario default-1khz] [--scenario default]
+    python bench/twin.py [--runs 5] [--scenario default-1khz] [--scenario default] [--long 10]
 
 For each scenario: the compiled kernel alone, the whole ``simulate()`` (scenario parsing, controller design and
 discretization, loop check, kernel, metrics), and the Python loop that integrates each sample interval with
 ``solve_ivp`` (DOP853) on the plant's derivatives at rtol 1e-10 (the accuracy reference) and at rtol 1e-6.
-Prints medians of ``--runs`` runs, the real-time factors, the speed ratios, and the largest gap difference
+Prints medians of ``--runs`` runs (CPU time of this process), the real-time factors, the speed ratios, and the largest gap difference
 between the twin and the reference (closed loop, and interval by interval with the twin's held inputs).
 """
 
@@ -24,17 +24,21 @@ from maglab.sim.simulator import simulate
 
 
 def _median_time(func, runs):
+    """Median CPU time (s) of ``runs`` calls: on a shared machine the wall clock also counts other processes'
+    time slices; the process's CPU time does not (single-threaded code, so CPU time <= wall time)."""
     times = []
     for _ in range(runs):
-        start = time.perf_counter()
+        start = time.process_time()
         func()
-        times.append(time.perf_counter() - start)
+        times.append(time.process_time() - start)
     return statistics.median(times)
 
 
-def bench(name, runs):
-    """Timings (s) and accuracy (m) for one scenario, as a dict."""
+def bench(name, runs, duration_s=None):
+    """Timings (s) and accuracy (m) for one scenario (optionally lengthened to ``duration_s``), as a dict."""
     scenario = load_scenario(name)
+    if duration_s is not None:
+        scenario = scenario.replace(scenario={"duration_s": duration_s})
     setup = prepare(scenario)
     run_compiled(setup)  # JIT (or cache load) outside the timings
     kernel_s = _median_time(lambda: run_compiled(setup), max(runs, 20))
@@ -80,11 +84,16 @@ def main(argv=None):
     parser.add_argument("--runs", type=int, default=5, help="timed runs per measurement (median; default 5)")
     parser.add_argument("--scenario", action="append", help="bundled name or TOML path (repeatable; "
                                                            "default: default-1khz and default)")
+    parser.add_argument("--long", type=float, default=10.0, metavar="SECONDS",
+                        help="also run the first scenario lengthened to SECONDS (0: skip; default 10)")
     args = parser.parse_args(argv)
     print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
           f"{platform.system()} {platform.release()}")
-    for name in args.scenario or ["default-1khz", "default"]:
+    names = args.scenario or ["default-1khz", "default"]
+    for name in names:
         print(report(bench(name, args.runs)))
+    if args.long > 0:
+        print(report(bench(names[0], args.runs, args.long)))
 
 
 if __name__ == "__main__":
