@@ -3,13 +3,14 @@
 import control
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from maglab.design import (bensoussan_bounds, bmethod, bmethod_stable, check_sensitivity_spec, factor_plant,
                            stabilizing_gain_range, thesis_bmethod, thesis_controller, thesis_controller_design,
                            thesis_plant, thesis_table41_design)
 from maglab.design.thesis import J21, J22
 from maglab.errors import DesignError
-from maglab.lti import as_zpk
+from maglab.lti import as_zpk, zpk
 
 s = control.tf("s")
 A1 = 30.5122
@@ -170,3 +171,41 @@ def test_stable_bmethod_refuses_plants_it_cannot_invert():
         bmethod_stable(thesis_plant(6), 0.1, 2.0, 1.0)
     with pytest.raises(DesignError, match="epsilon"):
         bmethod_stable(1 / (s + 1), float("nan"), 2.0, 1.0)
+
+
+_roots = st.lists(st.tuples(st.floats(-50, 50).filter(lambda x: abs(x) > 0.1), st.floats(0, 30)), min_size=1,
+                  max_size=3)
+
+
+def _from_pairs(pairs):
+    roots = []
+    for re, im in pairs:
+        roots += [complex(re, im), complex(re, -im)] if im > 0.5 else [complex(re, 0)]
+    return roots
+
+
+@settings(max_examples=40, deadline=None)
+@given(zeros=_roots, poles=_roots, gain=st.floats(-100, 100).filter(lambda g: abs(g) > 1e-2))
+def test_factorization_property(zeros, poles, gain):
+    z, p = _from_pairs(zeros), _from_pairs(poles)
+    if len(z) > len(p):
+        z, p = p, z
+    P = zpk(z, p, gain)
+    f = factor_plant(P.to_tf())
+    assert np.all(f.p1.poles.real < 0) and np.all(f.p1.zeros.real < 0)
+    assert np.all(f.p2.poles.real >= 0) and np.all(f.p2.zeros.real >= 0)
+    pts = np.array([0.37 + 1.3j, 7.1j, -0.2 + 60j])
+    assert np.allclose((f.p1 * f.p2)(pts), P(pts), rtol=1e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(a=st.floats(1, 50), w2=st.floats(100, 3000), k=st.integers(1, 4), sign=st.sampled_from([-1, 1]))
+def test_gain_range_matches_closed_loop_eigenvalues(a, w2, k, sign):
+    shape = zpk([], [a] + [-w2] * k, sign * (-a) * w2**k)  # sign (w2/(s+w2))^k / (1 - s/a)
+    ranges = stabilizing_gain_range(shape).intervals
+    edges = sorted({e for iv in ranges for e in iv if 0 < e < np.inf})
+    probes = [x for e in edges for x in (0.97 * e, 1.03 * e)] + [0.5, 2.0, 1e4]
+    for gain in probes:
+        cl = control.feedback(control.ss(shape.scaled(gain).to_tf()), 1)
+        stable = bool(np.max(np.linalg.eigvals(cl.A).real) < 0)
+        assert stable == any(lo < gain < hi for lo, hi in ranges)
