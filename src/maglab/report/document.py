@@ -36,8 +36,7 @@ class Section:
 _STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 70em; margin: 2em auto; color: #222; }
 table { border-collapse: collapse; margin: 1em 0; }
-th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }
-th:first-child, td:first-child { text-align: left; }
+th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: left; }
 caption { caption-side: top; font-weight: bold; text-align: left; padding-bottom: 0.3em; }
 figure { margin: 1em 0; } figcaption { font-style: italic; }
 img { max-width: 100%; }

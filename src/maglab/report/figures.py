@@ -79,16 +79,17 @@ def nyquist_png(designs):
     return _png(fig)
 
 
-def twin_png(runs, kind):
-    """Gap (mm) and coil voltage (V) of the twin runs of ``kind`` ("step" or "disturbance")."""
+def twin_png(runs, kind, window_s=1.0):
+    """Gap (mm) and coil voltage (V) of the twin runs of ``kind`` ("step" or "disturbance"), first ``window_s``."""
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
+    bottom.set_xlim(0.0, window_s)
     for name, by_kind in runs.items():
         series = by_kind[kind].series
         t = series["time_s"]
         top.plot(t, series["gap_m"] * 1e3, label=name)
         voltage = series.get("driver_output_V", series.get("driver_output_A"))
         bottom.step(t, voltage, where="post", label=name)
-    top.set(ylabel="gap z (mm)", title="Digital twin (nonlinear plant, sampled controller)")
+    top.set(ylabel="gap z (mm)", title=f"Digital twin (nonlinear plant, sampled controller), first {window_s:g} s")
     bottom.set(xlabel="time (s)", ylabel="coil voltage (V)")
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)

@@ -76,7 +76,7 @@ ANALYSIS_ROWS = (  # (label, key, scale, unit)
     ("gain crossover omega_c", "w_c_rad_s", 1.0, " rad/s"),
     ("Ms", "Ms_db", 1.0, " dB"),
     ("Cmax = ||C||inf", "Cmax_db", 1.0, " dB"),
-    ("peak control for a 1 mm step", "peak_control_V_per_m", 1e-3, " V"),
+    ("peak driver input for a 1 mm step (linear)", "peak_control_V_per_m", 1e-3, " V"),
 )
 
 
