@@ -79,6 +79,8 @@ def test_step_signal_response_is_the_superposition_of_delayed_steps(j21_design):
     # Check against python-control's forced response to the same piecewise-constant input.
     ref = control.forced_response(as_zpk(T).to_ss(), T=t, U=sig.value(t)).outputs
     assert np.max(np.abs(y - ref)) < 0.02 * np.max(np.abs(ref))
+    with pytest.raises(DesignError, match="evenly spaced"):
+        sig.response(T, np.array([0.0, 0.1, 0.5]))
 
 
 def test_deductive_prefilter_levels(j21_design):

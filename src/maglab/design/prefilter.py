@@ -154,10 +154,13 @@ class StepSignal:
         return out
 
     def response(self, closed_loop_T, t_s):
-        """y(t) of ``closed_loop_T`` driven by this signal: the sum of delayed, scaled step responses."""
+        """y(t) of ``closed_loop_T`` driven by this signal on the evenly spaced times ``t_s``: the sum of delayed,
+        scaled step responses."""
         t = np.asarray(t_s, dtype=float)
-        if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
-            raise DesignError("The 't_s' of a step-signal response must be an increasing array of >= 2 times.")
+        steps = np.diff(t) if t.ndim == 1 else np.array([])
+        if t.ndim != 1 or t.size < 2 or np.any(steps <= 0) or not np.allclose(steps, steps[0], rtol=1e-9):
+            raise DesignError("The 't_s' of a step-signal response must be an evenly spaced increasing array of "
+                              f">= 2 times. Got {t.size} values.")
         sys = as_zpk(closed_loop_T).to_ss()
         y = np.zeros_like(t)
         previous = 0.0
