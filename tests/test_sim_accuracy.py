@@ -5,7 +5,7 @@ import pytest
 
 from maglab.sim import kernel as K
 from maglab.sim.loops import replay_intervals, run_compiled, run_python
-from maglab.sim.scenario import load_scenario
+from maglab.sim.scenario import load_scenario, scenario_from_dict
 from maglab.sim.setup import prepare
 
 ONE_UM = 1e-6
@@ -35,3 +35,30 @@ def test_default_scenario_closed_loop_matches_the_solve_ivp_loop_without_quantiz
     assert np.abs(twin[:, K.R_Z] - reference[:, K.R_Z]).max() < ONE_UM
     assert np.abs(twin[:, K.R_U_IN] - reference[:, K.R_U_IN]).max() < 1e-4  # same held inputs (V)
     assert twin[:, K.R_Z].max() > 0.0075  # the run is the large-overshoot step, not a trivial one
+
+
+def _closed_loop_gap_error(scenario):
+    setup = prepare(scenario)
+    twin, _ = run_compiled(setup)
+    reference, _ = run_python(setup, rtol=1e-10, atol_m=1e-13)
+    return np.abs(twin[:, K.R_Z] - reference[:, K.R_Z]).max(), twin
+
+
+def test_every_augmented_state_matches_the_reference():
+    """Driver bandwidth, sensor lag, 60 Hz ripple, force step, impulse and added mass, quantizers off."""
+    scenario = load_scenario("disturbances").replace(sensor={"noise_rms_V": 0.0, "adc_bits": 0}, dac={"bits": 0},
+                                                     driver={"bandwidth_Hz": 200.0})
+    error, twin = _closed_loop_gap_error(scenario)
+    assert error < ONE_UM
+    assert np.ptp(twin[:, K.R_Z]) > 1e-3 and np.ptp(twin[:, K.R_U_FILT]) > 0.1
+
+
+def test_current_driver_rig_matches_the_reference():
+    """Mudry's rig: current amplifier with a 500 Hz current loop, 1 mm step at z0 = 17 mm."""
+    scenario = scenario_from_dict({
+        "scenario": {"name": "heig", "rig": "heig-vd-2008", "duration_s": 0.6}, "controller": {"design": "pd"},
+        "operating_point": {"z0_m": 0.017}, "sampling": {"period_s": 0.001}, "sensor": {"kind": "laser"},
+        "dac": {"bits": 0}, "reference": {"kind": "step", "step_m": 0.001, "time_s": 0.05}})
+    error, twin = _closed_loop_gap_error(scenario)
+    assert error < ONE_UM
+    assert twin[:, K.R_Z].max() > 0.0175
