@@ -209,3 +209,10 @@ def test_gain_range_matches_closed_loop_eigenvalues(a, w2, k, sign):
         cl = control.feedback(control.ss(shape.scaled(gain).to_tf()), 1)
         stable = bool(np.max(np.linalg.eigvals(cl.A).real) < 0)
         assert stable == any(lo < gain < hi for lo, hi in ranges)
+
+
+def test_gain_range_with_poles_on_the_imaginary_axis():
+    # Routh: s^3 + 3 s^2 + 2 s + K is stable for 0 < K < 6; (s+1)/((s^2+4)(s+10)) for every K > 0.
+    (lo, hi), = stabilizing_gain_range(1 / (s * (s + 1) * (s + 2))).intervals
+    assert lo == 0.0 and hi == pytest.approx(6.0, rel=1e-9)
+    assert stabilizing_gain_range((s + 1) / ((s**2 + 4) * (s + 10))).intervals == ((0.0, np.inf),)

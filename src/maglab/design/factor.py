@@ -107,7 +107,8 @@ def stabilizing_gain_range(loop_shape):
     if not j0.is_proper:
         raise DesignError("The loop shape is improper; no Nyquist gain range can be computed.")
     w = frequency_grid_rad_s(j0, decades_beyond=4.0)
-    on_axis = np.abs(np.concatenate([j0.poles, j0.zeros]))
+    roots = np.concatenate([j0.poles, j0.zeros])
+    on_axis = np.abs(roots[np.abs(roots.real) <= RHP_RTOL * np.maximum(np.abs(roots), 1e-300)].imag)
     imag = lambda x: np.imag(j0.freqresp(x))  # noqa: E731
     crossings = [(float(x), float(np.real(j0.freqresp(np.array([x]))[0]))) for x in sign_change_roots(imag, w)
                  if not np.any(np.isclose(x, on_axis, rtol=1e-9))]
