@@ -5,8 +5,9 @@
 For each scenario: the compiled kernel alone, the whole ``simulate()`` (scenario parsing, controller design and
 discretization, loop check, kernel, metrics), and the Python loop that integrates each sample interval with
 ``solve_ivp`` (DOP853) on the plant's derivatives at rtol 1e-10 (the accuracy reference) and at rtol 1e-6.
-Prints medians of ``--runs`` runs (CPU time of this process), the real-time factors, the speed ratios, and the largest gap difference
-between the twin and the reference (closed loop, and interval by interval with the twin's held inputs).
+Prints medians of ``--runs`` runs (CPU time of this process), the real-time factors, the speed ratios, and the
+largest gap difference between the twin and the reference (closed loop, and interval by interval with the twin's
+held inputs).
 """
 
 import argparse

@@ -11,7 +11,7 @@ from maglab.rig import load_rig, read_rig_dict
 from maglab.sim import kernel as K
 from maglab.sim.designs import design_controller
 from maglab.sim.loops import run_compiled, run_python
-from maglab.sim.scenario import load_scenario, scenario_from_dict
+from maglab.sim.scenario import scenario_from_dict
 from maglab.sim.setup import prepare
 from maglab.sim.simulator import simulate
 

@@ -96,8 +96,9 @@ def _sensor(scenario, rig):
     if volts:
         curve = CurveArrays.from_calibration(calibration)
         bandwidth = table.get("bandwidth_Hz", calibration.bandwidth_Hz)
-        low, high, bits = table.get("adc_min_V", DEFAULT_VOLTAGE_ADC[0]), table.get("adc_max_V", DEFAULT_VOLTAGE_ADC[1]), \
-            table.get("adc_bits", DEFAULT_VOLTAGE_ADC[2])
+        low = table.get("adc_min_V", DEFAULT_VOLTAGE_ADC[0])
+        high = table.get("adc_max_V", DEFAULT_VOLTAGE_ADC[1])
+        bits = table.get("adc_bits", DEFAULT_VOLTAGE_ADC[2])
         noise = table.get("noise_rms_V", 0.0)
     else:
         curve = CurveArrays.identity()
@@ -298,4 +299,5 @@ def prepare(scenario, controller=None):
                      difference_equation=deq, period_s=period_s, reference_m=reference, force_N=force, mass_kg=mass,
                      noise=noise, params=params, digital=digital, curve=sensor["curve"], sensor_kind=sensor["kind"],
                      sensor_unit=sensor["unit"], delay_samples=sensor["delay"], n_substeps=n_sub, x0=x0,
-                     compiled=rig.magnet.name in COMPILED_LAWS, warnings=tuple(messages), spectral_radius=spectral_radius)
+                     compiled=rig.magnet.name in COMPILED_LAWS, warnings=tuple(messages),
+                     spectral_radius=spectral_radius)
