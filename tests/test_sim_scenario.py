@@ -124,3 +124,14 @@ def test_parquet_series_when_pyarrow_is_installed():
     assert np.array_equal(table.column("gap_m").to_numpy(), result.series["gap_m"])
     csv = np.loadtxt(io.StringIO(series_csv_text(result)), delimiter=",", skiprows=1)
     assert np.allclose(csv[:, 2], result.series["gap_m"], rtol=1e-9)
+
+
+def test_cli_unwritable_output_is_one_line_exit_2(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("[scenario]\nname = 'w'\nduration_s = 0.05\n[controller]\ndesign = 'pd'\n"
+                        "[sampling]\nperiod_s = 0.001\n")
+    assert main(["simulate", str(scenario), "--out", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Cannot write the outputs" in err

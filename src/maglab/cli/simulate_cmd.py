@@ -6,6 +6,7 @@ import tempfile
 from pathlib import Path
 
 from maglab.cli.common import add_json_flag, dumps, emit, write_text_atomic
+from maglab.errors import SimulationError
 from maglab.sim.output import parquet_bytes, png_bytes, series_csv_text
 from maglab.sim.scenario import bundled_scenario_names
 from maglab.sim.simulator import simulate
@@ -61,9 +62,12 @@ def _run(args):
         if parquet is not None:
             contents["series.parquet"] = parquet
         data["outputs"] = [str(out / name) for name in ("metrics.json", *contents)]
-        for name, payload in contents.items():
-            _write_bytes_atomic(out / name, payload)
-        write_text_atomic(out / "metrics.json", dumps(result.to_dict()) + "\n")
+        try:
+            for name, payload in contents.items():
+                _write_bytes_atomic(out / name, payload)
+            write_text_atomic(out / "metrics.json", dumps(result.to_dict()) + "\n")
+        except OSError as error:
+            raise SimulationError(f"Cannot write the outputs into '{out}': {error.strerror or error}.") from None
     emit(args, data, _render)
 
 
