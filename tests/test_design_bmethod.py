@@ -90,6 +90,23 @@ def test_table_44_from_method_b_and_the_printed_controllers():
         assert printed.analysis.margins.phase_margin_deg == pytest.approx(pm, abs=0.5)
 
 
+@pytest.mark.parametrize("ks, s1, p1, ts_ms, overshoot, pm, gm, wc, ms_db, cmax_db, ksc", [
+    (270, 3.0, 0.019, 459, 105, 47.9, -4.65, 42.66, 3.78, 87.3, 6100),
+    (1100, 5.75, 0.01, 265, 82, 49.3, -5.59, 50.2, 2.58, 88.3, 24807),
+])
+def test_table_43_columns_1_and_2(ks, s1, p1, ts_ms, overshoot, pm, gm, wc, ms_db, cmax_db, ksc):
+    d = bmethod(thesis_plant(6), ks, omega2_rad_s=3000, k=3, static_error_lag=(s1, p1), sign=-1)
+    a = d.analysis
+    assert a.step.settling_time_s * 1e3 == pytest.approx(ts_ms, rel=0.01)
+    assert a.step.overshoot_pct == pytest.approx(overshoot, abs=1)
+    assert a.margins.phase_margin_deg == pytest.approx(pm, abs=0.15)
+    assert a.margins.gain_margin_db == pytest.approx(gm, abs=0.02)
+    assert a.margins.w_c_rad_s == pytest.approx(wc, rel=0.01)
+    assert a.margins.Ms_db == pytest.approx(ms_db, abs=0.07)
+    assert a.controller.hinf_db == pytest.approx(cmax_db, abs=0.05)
+    assert -d.parameters["controller_static_gain"] == pytest.approx(ksc, rel=0.002)
+
+
 def test_printed_controller_4_88_is_method_b_up_to_the_printed_rounding():
     derived = thesis_bmethod(leads=[J21]).controller
     printed = thesis_controller("4.88")
