@@ -59,8 +59,10 @@ DISCREPANCIES = {
     ("4.3 col 1", "tr"): ("exact 18.13 ms; MATLAB's auto-grid over a 1.5 s horizon is coarse on the 18 ms rise",
                           0.025),
     ("4.4 col 1", "tr"): ("same loop as 4.3 col 1", 0.025),
-    ("4.4 col 2", "tr"): ("exact 17.25 ms vs 17.8 printed; tp, ts, PM, GM, Ms, Cmax of the same column match",
+    ("4.4 col 2", "tr"): ("exact 17.25 ms vs 17.8 printed; ts, PM, GM, Ms, Cmax of the same column match",
                           0.035),
+    ("4.4 col 2", "tp"): ("exact 116.18 ms; the peak is flat (y changes by 1e-4 over +-1 ms), so a coarse "
+                          "grid reads it ms away", 0.025),
 }
 
 
@@ -141,13 +143,15 @@ def test_discrepancies_are_the_exact_values(table, key):
     """Where the thesis differs by more than 2 %, a dense independent simulation agrees with our value."""
     loop = {**TABLE_41, **TABLE_43_44}[table][0]
     _, got = measured(loop)
-    horizon = 0.05 if table.startswith("4.1") else 0.06
+    horizon = 0.05 if table.startswith("4.1") else 0.15
     t, y = _dense_step(loop, horizon, 1e-6)
     yf = analyze(Loop(loop=loop)).step.final_value
     if key == "tr":
         t10 = np.interp(0.1 * yf, y[: np.argmax(y >= 0.9 * yf) + 1], t[: np.argmax(y >= 0.9 * yf) + 1])
         t90 = np.interp(0.9 * yf, y[: np.argmax(y >= 0.95 * yf) + 1], t[: np.argmax(y >= 0.95 * yf) + 1])
         reference = (t90 - t10) * 1e3
+    elif key == "tp":
+        reference = t[np.argmax(y)] * 1e3
     else:
         outside = np.nonzero(np.abs(y - yf) > 0.02 * abs(yf))[0]
         reference = t[outside[-1] + 1] * 1e3

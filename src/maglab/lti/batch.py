@@ -20,12 +20,12 @@ Memory stays bounded: :func:`iter_evaluate` streams the candidates in chunks.
 from dataclasses import dataclass, fields
 
 import numpy as np
-import scipy.linalg
+from numba import njit
 
 from maglab.errors import AnalysisError
+from maglab.lti.step import step_metrics, step_peak_abs
+from maglab.lti.zpk import zpk
 
-_ROOT_ITERS = 16
-_GOLDEN_ITERS = 22
 _ENVELOPE_TOL = 1e-3          # the time grid ends where the modal envelope is below this fraction of |y_final|
 _PEAK_TAIL_TOL = 2e-6         # ... and, to find small late overshoots, this (maglab.lti.step's tail: 1e-4 of 2 %)
 _REPEATED_POLES_REL = 1e-6    # relative pole separation under which residues are not trusted
@@ -163,239 +163,229 @@ def _roots(p):
 
 # -------------------------------------------------------------------------------------------- step responses
 class _Modal:
-    """Step response of num/den (den with nonzero leading coefficient, deg num <= deg den) in modal form."""
+    """Step response of num/den (den with nonzero leading coefficient, deg num <= deg den) in modal form:
+    ``y(t) = final + sum_i coef_i exp(poles_i t)``, conjugate pairs folded into ``2 Re(.)`` of their upper member."""
 
     def __init__(self, num, den, poles):
         num = _pad(num, den.shape[1])
-        self.poles = poles
         diff = poles[:, :, None] - poles[:, None, :]
         n = poles.shape[1]
         diff[:, np.arange(n), np.arange(n)] = 1.0
         with np.errstate(divide="ignore", invalid="ignore"):  # poles at 0 only occur in rows not evaluated
             self.direct = num[:, 0] / den[:, 0]
             self.final = num[:, -1] / den[:, -1]
-            residues = _polyval(num, poles) / (den[:, :1] * np.prod(diff, axis=2))
-            self.coef = residues / poles
+            coef = _polyval(num, poles) / (den[:, :1] * np.prod(diff, axis=2)) / poles
         off = np.where(np.eye(n, dtype=bool)[None], np.inf, np.abs(diff))
         self.repeated = np.min(off, axis=(1, 2), initial=np.inf) < _REPEATED_POLES_REL * (
             np.max(np.abs(poles), axis=1, initial=0.0) + 1e-300)
-
-        # conjugate pairs (exact from LAPACK for real matrices) are summed as 2 Re(.) of their upper member
-        weight = np.where(poles.imag > 0, 2.0, np.where(poles.imag == 0, 1.0, 0.0))
-        order = np.argsort(-weight, axis=1, kind="stable")
-        keep = int(np.max(np.sum(weight > 0, axis=1), initial=0))
-        order = order[:, :keep]
-        self._fold_poles = np.take_along_axis(poles, order, axis=1)
-        self._fold_coef = np.take_along_axis(self.coef * weight, order, axis=1)
-
-    def value(self, rows, t):
-        acc = np.zeros(t.shape)
-        poles, coef = self._fold_poles[rows], self._fold_coef[rows]
-        for i in range(poles.shape[1]):
-            acc += (coef[:, i, None] * np.exp(poles[:, i, None] * t)).real
-        return self.final[rows, None] + acc
+        weight = np.where(poles.imag > 0, 2.0, np.where(poles.imag == 0, 1.0, 0.0))  # LAPACK pairs are exact
+        order = np.argsort(-weight, axis=1, kind="stable")[:, :int(np.max(np.sum(weight > 0, axis=1), initial=0))]
+        self.poles = np.ascontiguousarray(np.take_along_axis(poles, order, axis=1))
+        self.coef = np.ascontiguousarray(np.take_along_axis(coef * weight, order, axis=1))
 
 
-class _Expm:
-    """Step response of num/den through the matrix exponential (for rows with nearly repeated poles)."""
-
-    def __init__(self, num, den):
-        den = den / den[:, :1]
-        num = _pad(num / 1.0, den.shape[1]) / 1.0
-        n = den.shape[1] - 1
-        self.direct = num[:, 0].copy()
-        self.c = (num - self.direct[:, None] * den)[:, 1:][:, ::-1]
-        self.aug = np.zeros((den.shape[0], n + 1, n + 1))
-        self.aug[:, n - 1, :n] = -den[:, 1:][:, ::-1]
-        self.aug[:, np.arange(n - 1), np.arange(1, n)] = 1.0
-        self.aug[:, n - 1, n] = 1.0
-
-    def value(self, rows, t):
-        phi = scipy.linalg.expm(self.aug[rows][:, None] * t[:, :, None, None])
-        return np.einsum("qi,qki->qk", self.c[rows], phi[..., :-1, -1]) + self.direct[rows, None]
+@njit(cache=True)
+def _y(p, c, final, t):
+    acc = final
+    for i in range(p.size):
+        acc += (c[i] * np.exp(p[i] * t)).real
+    return acc
 
 
-class _Response:
-    """Unit-step response of batched num/den: modal form, with the matrix exponential for repeated poles."""
-
-    def __init__(self, num, den, poles):
-        modal = _Modal(num, den, poles)
-        self.final, self.direct, self.poles, self.coef = modal.final, modal.direct, poles, modal.coef
-        self._modal, self._expm_rows = modal, np.flatnonzero(modal.repeated)
-        self._expm = _Expm(num[self._expm_rows], den[self._expm_rows]) if self._expm_rows.size else None
-
-    def value(self, rows, t):
-        out = self._modal.value(rows, t)
-        if self._expm is not None:
-            hit = np.isin(rows, self._expm_rows)
-            if hit.any():
-                local = np.searchsorted(self._expm_rows, rows[hit])
-                out[hit] = self._expm.value(local, t[hit])
-        return out
-
-    def grids(self, rows, scale, tol=_ENVELOPE_TOL):
-        """Yield ``(positions, t)``: per-row time grids ``t`` for ``rows[positions]``, bucketed by size.
-
-        A grid ends where the modal envelope is below ``tol * scale``; it is the union of a uniform grid
-        resolving the long-lived modes and a log grid (from 1/20 of the fastest time constant) resolving the short-lived ones, both
-        with ``_SAMPLES_PER_PERIOD`` samples per period of every mode that is significant (> 0.2 % of ``scale``).
-        """
-        amp, sigma, poles = np.abs(self.coef[rows]), self.poles[rows].real, self.poles[rows]
-        target = tol * scale
-        t_end = np.zeros(len(rows))
-        for _ in range(60):  # Newton on log(envelope/target): convex and decreasing, so it converges monotonically
-            env = np.exp(sigma * t_end[:, None]) * amp
-            total = env.sum(axis=1)
-            step = (np.log(total) - np.log(target)) / ((env * sigma).sum(axis=1) / total)
-            t_end = np.maximum(t_end - np.where(total > target, step, 0.0), 0.0)
-        t_end = np.maximum(t_end, 3.0 / np.min(-sigma, axis=1))
-        with np.errstate(divide="ignore"):
-            life = np.clip(np.log(amp / (2e-3 * scale[:, None])) / -sigma, 0.0, t_end[:, None])
-        cycles = life * np.abs(poles.imag) / (2 * np.pi)
-        long_lived = life >= 0.25 * t_end[:, None]
-        n_uniform = _SAMPLES_PER_PERIOD * np.max(np.where(long_lived, cycles * t_end[:, None] / np.maximum(
-            life, 1e-300), 0.0), axis=1)
-        per_decade = 2.3 * _SAMPLES_PER_PERIOD * np.max(np.where(long_lived, 0.0, cycles), axis=1)
-        n_uniform = 2 ** np.ceil(np.log2(np.clip(n_uniform, 48, 4096))).astype(int)
-        per_decade = 2 ** np.ceil(np.log2(np.clip(per_decade, 8, 512))).astype(int)
-        # the log grid starts a twentieth of the fastest time constant in
-        decades = np.ceil(np.clip(np.log10(t_end * np.max(np.abs(poles), axis=1) * 20.0), 1.0, 12.0)).astype(int)
-        keys = (n_uniform * 1024 + per_decade) * 16 + decades
-        for key in np.unique(keys):
-            positions = np.flatnonzero(keys == key)
-            dec, n_u, n_d = key % 16, key // 16 // 1024, key // 16 % 1024
-            unit = np.unique(np.concatenate([np.linspace(0.0, 1.0, n_u + 1), np.logspace(-dec, 0, dec * n_d + 1)]))
-            yield positions, t_end[positions, None] * unit[None, :]
+@njit(cache=True)
+def _grid(p, c, scale, tol):
+    """Time grid ending where the envelope sum |c_i| exp(Re p_i t) is below ``tol * scale``: a uniform grid with
+    ``_SAMPLES_PER_PERIOD`` samples per period of every long-lived significant mode, plus a log grid from 1/20 of
+    the fastest time constant resolving the short-lived ones (significant: above 0.2 % of ``scale``)."""
+    amp, sig = np.abs(c), p.real
+    target, t_end = tol * scale, 0.0
+    for _ in range(60):  # Newton on log(envelope/target): convex and decreasing, so it converges monotonically
+        total, slope = 0.0, 0.0
+        for i in range(p.size):
+            e = amp[i] * np.exp(sig[i] * t_end)
+            total += e
+            slope += e * sig[i]
+        if total <= target * (1 + 1e-9):
+            break
+        t_end = max(t_end - (np.log(total) - np.log(target)) * total / slope, 0.0)
+    t_end = max(t_end, 3.0 / np.min(-sig))
+    n_u, n_d, fast = 48.0, 8.0, np.max(np.abs(p))
+    for i in range(p.size):
+        if amp[i] <= 2e-3 * scale:
+            continue
+        life = min(np.log(amp[i] / (2e-3 * scale)) / -sig[i], t_end)
+        cycles = life * abs(p[i].imag) / (2 * np.pi)
+        if life >= 0.25 * t_end:
+            n_u = max(n_u, _SAMPLES_PER_PERIOD * cycles * t_end / life)
+        else:
+            n_d = max(n_d, 2.3 * _SAMPLES_PER_PERIOD * cycles)
+    n_u, n_d = int(np.ceil(min(n_u, 4096.0))), int(np.ceil(min(n_d, 512.0)))
+    decades = int(np.ceil(min(max(np.log10(t_end * fast * 20.0), 1.0), 12.0)))
+    grid = np.empty(n_u + 1 + decades * n_d + 1)
+    for k in range(n_u + 1):
+        grid[k] = t_end * k / n_u
+    for k in range(decades * n_d + 1):
+        grid[n_u + 1 + k] = t_end * 10.0 ** (k / n_d - decades)
+    return np.sort(grid)
 
 
-def _bisect(fun, lo, hi, f_lo):
-    """Vectorized root of ``fun`` in brackets [lo, hi] (``f_lo`` = fun(lo), of the other sign than fun(hi)).
+@njit(cache=True)
+def _level(t, args):
+    """kind 0: |y - final| - level; kind 1: sign y - level; kind 2: |y| - level (args: p, c, final, kind, sign,
+    level)."""
+    p, c, final, kind, sign, level = args
+    y = _y(p, c, final, t)
+    if kind == 0:
+        return abs(y - final) - level
+    return (sign * y if kind == 1 else abs(y)) - level
 
-    Illinois (modified regula falsi): stays inside the bracket and converges superlinearly.
-    """
-    f_hi = fun(hi)
-    x = 0.5 * (lo + hi)
-    side = np.zeros(lo.shape)
-    for _ in range(_ROOT_ITERS):
-        with np.errstate(invalid="ignore", divide="ignore"):
-            x = np.where(f_hi != f_lo, (lo * f_hi - hi * f_lo) / (f_hi - f_lo), 0.5 * (lo + hi))
-        x = np.where(np.isfinite(x) & (x >= np.minimum(lo, hi)) & (x <= np.maximum(lo, hi)), x, 0.5 * (lo + hi))
-        f_x = fun(x)
-        left = np.sign(f_x) == np.sign(f_lo)
-        f_hi = np.where(left & (side == 1), 0.5 * f_hi, f_hi)
-        f_lo = np.where(~left & (side == -1), 0.5 * f_lo, f_lo)
-        lo, f_lo = np.where(left, x, lo), np.where(left, f_x, f_lo)
-        hi, f_hi = np.where(left, hi, x), np.where(left, f_hi, f_x)
-        side = np.where(left, 1, -1)
+
+@njit(cache=True)
+def _root(f, args, lo, hi):
+    """Root of ``f(x, args)`` in [lo, hi] (values of other signs at the ends) by the Illinois method."""
+    f_lo, f_hi = f(lo, args), f(hi, args)
+    x, side = 0.5 * (lo + hi), 0
+    for _ in range(100):
+        x = 0.5 * (lo + hi) if f_hi == f_lo else (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        if not min(lo, hi) <= x <= max(lo, hi):
+            x = 0.5 * (lo + hi)
+        f_x = f(x, args)
+        if f_x == 0.0 or abs(hi - lo) <= 1e-15 * max(abs(hi), abs(lo)):
+            break
+        if (f_x > 0) == (f_lo > 0):
+            lo, f_lo = x, f_x
+            if side == 1:
+                f_hi *= 0.5
+            side = 1
+        else:
+            hi, f_hi = x, f_x
+            if side == -1:
+                f_lo *= 0.5
+            side = -1
     return x
 
 
-def _golden_max(fun, lo, hi):
-    """Vectorized golden-section search for the maximum of ``fun`` on [lo, hi]; returns (x, value)."""
+@njit(cache=True)
+def _peak(f, args, grid, values):
+    """(x, value) of the largest sample of ``values`` on ``grid``, refined by golden section on ``f(x, args)``
+    between the sample's neighbours."""
+    at = np.argmax(values)
+    best = values[at]
+    if at == 0 or at == grid.size - 1:
+        return grid[at], best
     ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    a, b = lo.copy(), hi.copy()
+    a, b = grid[at - 1], grid[at + 1]
     x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
-    f1, f2 = fun(x1), fun(x2)
-    for _ in range(_GOLDEN_ITERS):
-        right = f2 > f1
-        a, b = np.where(right, x1, a), np.where(right, b, x2)
-        x1_new = np.where(right, x2, b - ratio * (b - a))
-        x2_new = np.where(right, a + ratio * (b - a), x1)
-        f_new = fun(np.where(right, x2_new, x1_new))
-        f1, f2 = np.where(right, f2, f_new), np.where(right, f_new, f1)
-        x1, x2 = x1_new, x2_new
-    best = f1 >= f2
-    return np.where(best, x1, x2), np.where(best, f1, f2)
+    f1, f2 = f(x1, args), f(x2, args)
+    for _ in range(200):
+        if b - a <= 1e-13 * max(abs(a), abs(b)):
+            break
+        if f2 > f1:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + ratio * (b - a)
+            f2 = f(x2, args)
+        else:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - ratio * (b - a)
+            f1 = f(x1, args)
+    x, v = (x1, f1) if f1 >= f2 else (x2, f2)
+    return (x, v) if v > best else (grid[at], best)
 
 
-def _refine_peak(fun, grid, values):
-    """Location and value of the maximum of each row: the best sample, refined between its neighbours."""
-    rows = np.arange(grid.shape[0])
-    i = np.argmax(values, axis=1)
-    lo, hi = grid[rows, np.maximum(i - 1, 0)], grid[rows, np.minimum(i + 1, grid.shape[1] - 1)]
-    x, f = _golden_max(fun, lo, hi)
-    better = f > values[rows, i]
-    return np.where(better, x, grid[rows, i]), np.where(better, f, values[rows, i])
+@njit(cache=True)
+def _sampled(t, args):
+    values = np.empty(t.size)
+    for k in range(t.size):
+        values[k] = _level(t[k], args)
+    return values
 
 
-def _first_crossing(resp, rows, t, y, level):
-    """First time y (signed, rising) reaches ``level`` (per row); NaN if never on the grid."""
-    above = y >= level[:, None]
-    i = np.argmax(above, axis=1)
-    ok = above[np.arange(len(rows)), i]
-    out = np.full(len(rows), np.nan)
-    at_start = ok & (i == 0)
-    out[at_start] = 0.0
-    sel = np.flatnonzero(ok & (i > 0))
-    if sel.size:
-        r, k = rows[sel], i[sel]
-        sign = np.sign(resp.final[r])
-        fun = lambda x: sign * resp.value(r, x[:, None])[:, 0] - level[sel]  # noqa: E731
-        lo = t[sel, k - 1]
-        out[sel] = _bisect(fun, lo, t[sel, k], fun(lo))
-    return out
+@njit(cache=True)
+def _step_kernel(poles, coef, finals, out):
+    """Per row: settling 2 %, settling 5 %, rise time, overshoot %, peak time, peak value (see docs/architecture)."""
+    for r in range(poles.shape[0]):
+        p, c, final = poles[r], coef[r], finals[r]
+        mag, sign = abs(final), 1.0 if final > 0 else -1.0
+        t = _grid(p, c, mag, _ENVELOPE_TOL)
+        y = _sampled(t, (p, c, final, 1, 1.0, 0.0))
+        for b, band in enumerate((0.02, 0.05)):
+            last = -1
+            for k in range(t.size - 1, -1, -1):
+                if abs(y[k] - final) > band * mag:
+                    last = k
+                    break
+            out[r, b] = 0.0 if last < 0 else np.nan if last == t.size - 1 else \
+                _root(_level, (p, c, final, 0, sign, band * mag), t[last], t[last + 1])
+        crossing = np.empty(2)
+        for j, fraction in enumerate((0.1, 0.9)):
+            crossing[j] = np.nan
+            for k in range(t.size):
+                if sign * y[k] >= fraction * mag:
+                    crossing[j] = 0.0 if k == 0 else _root(_level, (p, c, final, 1, sign, fraction * mag),
+                                                           t[k - 1], t[k])
+                    break
+        out[r, 2] = crossing[1] - crossing[0]
+        args = (p, c, final, 1, sign, 0.0)
+        t_peak, y_peak = _peak(_level, args, t, sign * y)
+        if y_peak - mag < _ENVELOPE_TOL * mag:  # a small overshoot may come after the grid's end
+            t_long = _grid(p, c, mag, _PEAK_TAIL_TOL)
+            t_late, y_late = _peak(_level, args, t_long, _sampled(t_long, args))
+            if y_late > y_peak:
+                t_peak, y_peak = t_late, y_late
+        overshoot = 100.0 * (y_peak - mag) / mag
+        if overshoot > _OVERSHOOT_FLOOR_PCT:
+            out[r, 3], out[r, 4], out[r, 5] = overshoot, t_peak, sign * y_peak
+        else:
+            out[r, 3], out[r, 4], out[r, 5] = 0.0, np.nan, final
 
 
-def _settling(resp, rows, t, err, band):
-    """Last time |y - y_final| exceeds ``band * |y_final|`` (per row)."""
-    tol = band * np.abs(resp.final[rows])
-    outside = np.abs(err) > tol[:, None]
-    last = outside.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)
-    any_out = outside.any(axis=1)
-    out = np.zeros(len(rows))
-    sel = np.flatnonzero(any_out & (last < t.shape[1] - 1))
-    if sel.size:
-        r, k = rows[sel], last[sel]
-        fun = lambda x: np.abs(resp.value(r, x[:, None])[:, 0] - resp.final[r]) - tol[sel]  # noqa: E731
-        lo = t[sel, k]
-        out[sel] = _bisect(fun, lo, t[sel, k + 1], fun(lo))
-    out[any_out & (last == t.shape[1] - 1)] = np.nan
-    return out
+@njit(cache=True)
+def _abs_peak_kernel(poles, coef, finals, directs, out):
+    """Per row: max |y(t)| over t >= 0 (including y(0+) and y(inf))."""
+    for r in range(poles.shape[0]):
+        p, c, final = poles[r], coef[r], finals[r]
+        limit = max(abs(final), abs(directs[r]))
+        t = _grid(p, c, max(limit, np.sum(np.abs(c))), _ENVELOPE_TOL)
+        args = (p, c, final, 2, 1.0, 0.0)
+        out[r] = max(_peak(_level, args, t, _sampled(t, args))[1], limit)
 
 
-def _step_metrics(resp, stable):
-    """Step metrics of the stable rows of ``resp`` (a dict of arrays, NaN elsewhere)."""
-    out = {name: np.full(len(stable), np.nan) for name in (
-        "settling_time_2pct_s", "settling_time_5pct_s", "overshoot_pct", "rise_time_s", "peak_time_s", "peak_value")}
-    rows_all = np.flatnonzero(stable & (resp.final != 0) & np.isfinite(resp.final))
-    for positions, t in resp.grids(rows_all, np.abs(resp.final[rows_all])):
-        rows = rows_all[positions]
-        final = resp.final[rows]
-        y = resp.value(rows, t)
-        err = y - final[:, None]
-        out["settling_time_2pct_s"][rows] = _settling(resp, rows, t, err, 0.02)
-        out["settling_time_5pct_s"][rows] = _settling(resp, rows, t, err, 0.05)
-        sign = np.sign(final)
-        signed = y * sign[:, None]
-        t10 = _first_crossing(resp, rows, t, signed, 0.1 * np.abs(final))
-        t90 = _first_crossing(resp, rows, t, signed, 0.9 * np.abs(final))
-        out["rise_time_s"][rows] = t90 - t10
-        t_peak, y_peak = _refine_peak(lambda x: sign * resp.value(rows, x[:, None])[:, 0], t, signed)
-        late = np.flatnonzero(y_peak - np.abs(final) < _ENVELOPE_TOL * np.abs(final))
-        for sub, t_long in resp.grids(rows[late], np.abs(final[late]), _PEAK_TAIL_TOL):
-            r, s = rows[late[sub]], sign[late[sub]]
-            tp, yp = _refine_peak(lambda x: s * resp.value(r, x[:, None])[:, 0], t_long,
-                                  s[:, None] * resp.value(r, t_long))
-            better = yp > y_peak[late[sub]]
-            t_peak[late[sub]] = np.where(better, tp, t_peak[late[sub]])
-            y_peak[late[sub]] = np.where(better, yp, y_peak[late[sub]])
-        overshoot = 100.0 * (y_peak - np.abs(final)) / np.abs(final)
-        exceeds = overshoot > _OVERSHOOT_FLOOR_PCT
-        out["overshoot_pct"][rows] = np.where(exceeds, overshoot, 0.0)
-        out["peak_time_s"][rows] = np.where(exceeds, t_peak, np.nan)
-        out["peak_value"][rows] = np.where(exceeds, y_peak, np.abs(final)) * sign
-    return out
+def _exact_zpk(num, den, poles):
+    """maglab.lti Zpk of one row (for the rows with nearly repeated poles, done one by one)."""
+    num = np.trim_zeros(num, "f")
+    return zpk(np.roots(num) if num.size > 1 else [], poles, num[0] / den[0] if num.size else 0.0)
 
 
-def _peak_abs(resp, rows_all):
-    """max |u(t)| over t >= 0 for ``rows_all`` (stable responses), in that order."""
-    out = np.zeros(len(rows_all))
-    limits_all = np.maximum(np.abs(resp.final[rows_all]), np.abs(resp.direct[rows_all]))
-    scale = np.maximum(limits_all, np.abs(resp.coef[rows_all]).sum(axis=1))
-    for positions, t in resp.grids(rows_all, scale):
-        rows = rows_all[positions]
-        _, peak = _refine_peak(lambda x: np.abs(resp.value(rows, x[:, None])[:, 0]), t, np.abs(resp.value(rows, t)))
-        out[positions] = np.maximum(peak, limits_all[positions])
+def _step_metrics(modal, num, den, poles, stable):
+    """Step metrics of the stable rows (a dict of arrays, NaN elsewhere)."""
+    out = np.full((len(stable), 6), np.nan)
+    rows = np.flatnonzero(stable & (modal.final != 0) & np.isfinite(modal.final))
+    fast = rows[~modal.repeated[rows]]
+    if fast.size:
+        block = np.empty((fast.size, 6))
+        _step_kernel(modal.poles[fast], modal.coef[fast], modal.final[fast], block)
+        out[fast] = block
+    for r in rows[modal.repeated[rows]]:
+        system = _exact_zpk(num[r], den[r], poles[r])
+        two, five = step_metrics(system, 0.02), step_metrics(system, 0.05)
+        out[r] = [two.settling_time_s, five.settling_time_s, two.rise_time_s, two.overshoot_pct,
+                  np.nan if two.peak_time_s is None else two.peak_time_s, two.peak_value]
+    names = ("settling_time_2pct_s", "settling_time_5pct_s", "rise_time_s", "overshoot_pct", "peak_time_s",
+             "peak_value")
+    return {name: out[:, i] for i, name in enumerate(names)}
+
+
+def _peak_abs(num, den, poles, rows):
+    """max |u(t)| over t >= 0 for ``rows`` (stable responses), in that order."""
+    modal = _Modal(num[rows], den[rows], poles[rows])
+    out = np.empty(rows.size)
+    fast = np.flatnonzero(~modal.repeated)
+    if fast.size:
+        block = np.empty(fast.size)
+        _abs_peak_kernel(modal.poles[fast], modal.coef[fast], modal.final[fast], modal.direct[fast], block)
+        out[fast] = block
+    for i in np.flatnonzero(modal.repeated):
+        out[i] = step_peak_abs(_exact_zpk(num[rows[i]], den[rows[i]], poles[rows[i]])).peak_abs
     return out
 
 
@@ -429,21 +419,69 @@ def _corner_range(polys):
     return np.where(np.isfinite(low), low, 1.0), np.where(high > 0, high, 1.0)
 
 
-class _Frequency:
-    """J(jw) and C(jw) of a batch at per-row frequencies."""
+@njit(cache=True)
+def _horner(coef, s):
+    acc = 0j
+    for a in coef:
+        acc = acc * s + a
+    return acc
 
-    def __init__(self, num, den, specifies, plant_num, plant_den):
-        self.num, self.den, self.loop_given = num, den, specifies == "loop"
-        self.pn, self.pd = plant_num[None, :], plant_den[None, :]
 
-    def loop_controller(self, rows, w):
-        s = 1j * w
-        given = _polyval(self.num[rows], s) / _polyval(self.den[rows], s)
-        plant = _polyval(self.pn, s) / _polyval(self.pd, s)
-        return (given, given / plant) if self.loop_given else (given * plant, given)
+@njit(cache=True)
+def _loop_controller(x, num, den, pn, pd, loop_given):
+    """(J, C) at w = exp(x): num/den is J when ``loop_given`` (then C = J/P), else C (then J = C P)."""
+    s = 1j * np.exp(x)
+    given, plant = _horner(num, s) / _horner(den, s), _horner(pn, s) / _horner(pd, s)
+    return (given, given / plant) if loop_given else (given * plant, given)
 
-    def loop(self, rows, w):
-        return self.loop_controller(rows, w)[0]
+
+@njit(cache=True)
+def _freq_value(x, args):
+    """kind 0: log|J|; 1: Im J/|J|; 2: |S|; 3: |T|; 4: |C| at w = exp(x)."""
+    num, den, pn, pd, loop_given, kind = args
+    j, c = _loop_controller(x, num, den, pn, pd, loop_given)
+    if kind == 0:
+        return np.log(abs(j))
+    if kind == 1:
+        return j.imag / abs(j)
+    if kind == 2:
+        return 1.0 / abs(1.0 + j)
+    return abs(j / (1.0 + j)) if kind == 3 else abs(c)
+
+
+@njit(cache=True)
+def _frequency_kernel(num, den, pn, pd, loop_given, log_lo, log_hi, out):
+    """Per row: PM (smallest in magnitude), its w_c, nearest lower/upper gain margins of the interior phase
+    crossings, and the sampled-then-refined peaks of |S|, |T|, |C| (the w = 0 and w -> inf limits are added later)."""
+    for r in range(num.shape[0]):
+        n = int(np.ceil(_POINTS_PER_DECADE * (log_hi[r] - log_lo[r]) / np.log(10.0))) + 1
+        x = np.linspace(log_lo[r], log_hi[r], n)
+        vals, real = np.empty((5, n)), np.empty(n)
+        for k in range(n):
+            j, c = _loop_controller(x[k], num[r], den[r], pn, pd, loop_given)
+            vals[0, k], vals[1, k], vals[2, k] = np.log(abs(j)), j.imag / abs(j), 1.0 / abs(1.0 + j)
+            vals[3, k], vals[4, k], real[k] = abs(j) * vals[2, k], abs(c), j.real
+        pm, wc, lower, upper = np.nan, np.nan, -np.inf, np.inf
+        for k in range(n - 1):
+            a, b = vals[0, k], vals[0, k + 1]
+            if np.isfinite(a) and np.isfinite(b) and (a > 0) != (b > 0):
+                xc = _root(_freq_value, (num[r], den[r], pn, pd, loop_given, 0), x[k], x[k + 1])
+                j = _loop_controller(xc, num[r], den[r], pn, pd, loop_given)[0]
+                margin = np.degrees(np.angle(-j))
+                if np.isnan(pm) or abs(margin) < abs(pm):
+                    pm, wc = margin, np.exp(xc)
+            if (vals[1, k] > 0) != (vals[1, k + 1] > 0) and (real[k] < 0 or real[k + 1] < 0):
+                xp = _root(_freq_value, (num[r], den[r], pn, pd, loop_given, 1), x[k], x[k + 1])
+                j = _loop_controller(xp, num[r], den[r], pn, pd, loop_given)[0]
+                if j.real < 0:
+                    g = -20.0 * np.log10(abs(j))
+                    if g < 0:
+                        lower = max(lower, g)
+                    else:
+                        upper = min(upper, g)
+        out[r, 0], out[r, 1], out[r, 2], out[r, 3] = pm, wc, lower, upper
+        for kind in range(2, 5):
+            out[r, 2 + kind] = _peak(_freq_value, (num[r], den[r], pn, pd, loop_given, kind), x, vals[kind])[1]
 
 
 def _s_mag(v):
@@ -458,70 +496,31 @@ def _t_mag(v):
         return np.where(np.isinf(v), 1.0, np.abs(v / (1.0 + v)))
 
 
-def _frequency_metrics(freq, jn, jd, cn, cd, cl_poles):
+def _frequency_metrics(num, den, loop_given, pn, pd, jn, jd, cn, cd, cl_poles):
     """Margins, crossover, Ms, Mt, Cmax for all rows of a batch (dict of arrays)."""
-    m = jn.shape[0]
-    rows_all = np.arange(m)
     low, high = _corner_range([jn, jd, cn, cd])
     mags = np.abs(cl_poles)
     low = np.fmin(low, np.min(np.where(mags > 0, mags, np.inf), axis=1, initial=np.inf))
     high = np.fmax(high, np.max(mags, axis=1, initial=0.0))
-    log_lo, log_hi = np.log(low) - 2 * np.log(10.0), np.log(high) + 2 * np.log(10.0)
-    k = int(np.ceil(_POINTS_PER_DECADE * np.max(log_hi - log_lo) / np.log(10.0))) + 1
-    x = log_lo[:, None] + (log_hi - log_lo)[:, None] * np.linspace(0.0, 1.0, k)[None, :]
-    loop, ctrl = freq.loop_controller(rows_all, np.exp(x))
-    out = {}
-
-    # gain crossings |J| = 1 -> phase margins (the one smallest in magnitude, as maglab.lti)
-    g = np.log(np.abs(loop))
-    r, c = np.nonzero((np.sign(g[:, :-1]) != np.sign(g[:, 1:])) & np.isfinite(g[:, :-1]) & np.isfinite(g[:, 1:]))
-    fun = lambda xx: np.log(np.abs(freq.loop(r, np.exp(xx)[:, None])[:, 0]))  # noqa: E731
-    xc = _bisect(fun, x[r, c], x[r, c + 1], g[r, c])
-    pm = np.degrees(np.angle(-freq.loop(r, np.exp(xc)[:, None])[:, 0]))
-    pm_abs = np.full(m, np.inf)
-    np.minimum.at(pm_abs, r, np.abs(pm))
-    pm_row, wc_row = np.full(m, np.nan), np.full(m, np.nan)
-    hit = np.abs(pm) == pm_abs[r]
-    pm_row[r[hit]], wc_row[r[hit]] = pm[hit], np.exp(xc[hit])
-    out["phase_margin_deg"] = pm_row
-    out["gain_crossover_rad_per_s"] = wc_row
-
-    # phase crossings of the negative real axis (including w = 0 when J(0) < 0) -> gain margins
-    h = loop.imag / np.abs(loop)
-    neg = loop.real < 0
-    r, c = np.nonzero((np.sign(h[:, :-1]) != np.sign(h[:, 1:])) & (neg[:, :-1] | neg[:, 1:]))
-    fun = lambda xx: (lambda v: v.imag / np.abs(v))(freq.loop(r, np.exp(xx)[:, None])[:, 0])  # noqa: E731
-    xp = _bisect(fun, x[r, c], x[r, c + 1], h[r, c])
-    at = freq.loop(r, np.exp(xp)[:, None])[:, 0]
-    keep = at.real < 0
-    r, margins = r[keep], -20.0 * np.log10(np.abs(at[keep]))
+    block = np.empty((jn.shape[0], 7))
+    _frequency_kernel(num, den, pn, pd, loop_given, np.log(low) - 2 * np.log(10.0), np.log(high) + 2 * np.log(10.0),
+                      block)
+    lower, upper = block[:, 2], block[:, 3]
     with np.errstate(divide="ignore", invalid="ignore"):
-        j0 = jn[:, -1] / jd[:, -1]
-    dc = np.flatnonzero(np.isfinite(j0) & (j0 < 0))
-    r = np.concatenate([r, dc])
-    margins = np.concatenate([margins, -20.0 * np.log10(-j0[dc])])
-    lower, upper = np.full(m, -np.inf), np.full(m, np.inf)
-    np.maximum.at(lower, r[margins < 0], margins[margins < 0])
-    np.minimum.at(upper, r[margins >= 0], margins[margins >= 0])
-    out["gain_margin_lower_db"], out["gain_margin_upper_db"] = lower, upper
-    nearest = np.where(-lower <= upper, lower, upper)
-    out["gain_margin_db"] = np.where(np.isfinite(nearest), nearest, np.nan)
-
-    # peaks of |S|, |T|, |C|, with their limits at w = 0 and w -> inf
-    with np.errstate(divide="ignore", invalid="ignore"):
-        j_ends = (jn[:, -1] / jd[:, -1], _lead_ratio(jn, jd))
+        j0 = jn[:, -1] / jd[:, -1]  # w = 0 is a phase crossing when J(0) < 0
+        dc = np.where(np.isfinite(j0) & (j0 < 0), -20.0 * np.log10(-j0), np.nan)
+        j_ends = (j0, _lead_ratio(jn, jd))
         c_ends = np.fmax(np.nan_to_num(np.abs(cn[:, -1] / cd[:, -1]), nan=0.0, posinf=np.inf),
                          np.nan_to_num(np.abs(_lead_ratio(cn, cd)), nan=0.0, posinf=np.inf))
-    s_abs = 1.0 / np.abs(1.0 + loop)
-    for name, values, mag, plain in (("ms", s_abs, _s_mag, lambda v: 1.0 / np.abs(1.0 + v)),
-                                     ("mt", s_abs * np.abs(loop), _t_mag, lambda v: np.abs(v / (1.0 + v)))):
-        fun = lambda xx, f=plain: f(freq.loop(rows_all, np.exp(xx)[:, None])[:, 0])  # noqa: E731
-        _, peak = _refine_peak(fun, x, values)
-        out[name] = np.fmax(peak, np.fmax(mag(j_ends[0]), mag(j_ends[1])))
-    fun = lambda xx: np.abs(freq.loop_controller(rows_all, np.exp(xx)[:, None])[1][:, 0])  # noqa: E731
-    _, peak = _refine_peak(fun, x, np.abs(ctrl))
-    out["cmax"] = np.fmax(peak, c_ends)
-    return out
+    lower = np.where(dc < 0, np.fmax(lower, dc), lower)
+    upper = np.where(dc >= 0, np.fmin(upper, dc), upper)
+    nearest = np.where(-lower <= upper, lower, upper)
+    return {"phase_margin_deg": block[:, 0], "gain_crossover_rad_per_s": block[:, 1],
+            "gain_margin_lower_db": lower, "gain_margin_upper_db": upper,
+            "gain_margin_db": np.where(np.isfinite(nearest), nearest, np.nan),
+            "ms": np.fmax(block[:, 4], np.fmax(_s_mag(j_ends[0]), _s_mag(j_ends[1]))),
+            "mt": np.fmax(block[:, 5], np.fmax(_t_mag(j_ends[0]), _t_mag(j_ends[1]))),
+            "cmax": np.fmax(block[:, 6], c_ends)}
 
 
 # ------------------------------------------------------------------------------------------------ evaluation
@@ -560,11 +559,11 @@ def evaluate_batch(batch):
         t_num, improper = _proper_part(jn[sel], d.shape[1])
         poles = _roots(d)
         stable = np.all(poles.real < 0, axis=1) & ~improper
-        resp = _Response(t_num, d, poles)
+        modal = _Modal(t_num, d, poles)
         res["stable"][sel] = stable
-        res["final_value"][sel] = np.where(improper, np.nan, resp.final)
+        res["final_value"][sel] = np.where(improper, np.nan, modal.final)
         res["steady_state_error"][sel] = 1.0 - res["final_value"][sel]
-        for name, values in _step_metrics(resp, stable).items():
+        for name, values in _step_metrics(modal, t_num, d, poles, stable).items():
             res[name][sel] = values
         if batch.specifies == "loop":
             den_u = poly_mul(d, pn)
@@ -575,10 +574,10 @@ def evaluate_batch(batch):
         peak = np.where(stable, np.inf, np.nan)
         ok = np.flatnonzero(stable & ~improper_u & np.all(poles_u.real < 0, axis=1))
         if ok.size:
-            peak[ok] = _peak_abs(_Response(num_u, den_u, poles_u), ok)
+            peak[ok] = _peak_abs(num_u, den_u, poles_u, ok)
         res["peak_control_per_unit"][sel] = peak
-        freq = _Frequency(num[sel], den[sel], batch.specifies, pn[0], pd[0])
-        for name, values in _frequency_metrics(freq, jn[sel], jd[sel], cn[sel], cd[sel], poles).items():
+        for name, values in _frequency_metrics(num[sel], den[sel], batch.specifies == "loop", pn[0], pd[0], jn[sel],
+                                               jd[sel], cn[sel], cd[sel], poles).items():
             res[name][sel] = values
     return res
 

@@ -262,48 +262,45 @@ def _balance(A):
     return balanced, T
 
 
+def _groups(roots):
+    """Real roots alone, complex roots with their conjugate (roots as ordered by _conjugate_sorted)."""
+    groups, i = [], 0
+    roots = list(roots)
+    while i < len(roots):
+        if roots[i].imag != 0:
+            groups.append([roots[i], roots[i + 1]])
+            i += 2
+        else:
+            groups.append([roots[i]])
+            i += 1
+    return groups
+
+
 def _sections(zpk_):
-    """Split into sections (zeros, poles) of <= 2 poles, each proper, complex pairs kept together."""
-    poles = list(zpk_.poles)
-    zeros = list(zpk_.zeros)
-    pole_groups = []
-    i = 0
-    while i < len(poles):
-        if poles[i].imag != 0:
-            pole_groups.append([poles[i], poles[i + 1]])
-            i += 2
-        else:
-            pole_groups.append([poles[i]])
-            i += 1
-    zero_pairs = []
-    real_zeros = []
-    i = 0
-    while i < len(zeros):
-        if zeros[i].imag != 0:
-            zero_pairs.append([zeros[i], zeros[i + 1]])
-            i += 2
-        else:
-            real_zeros.append(zeros[i])
-            i += 1
-    sections = []
-    # Complex zero pairs go to two-pole sections, real zeros fill the remaining slots.
-    doubles = [g for g in pole_groups if len(g) == 2]
-    singles = [g for g in pole_groups if len(g) == 1]
-    # Pair real poles into two-pole sections when a complex zero pair needs a home.
-    while len(zero_pairs) > len(doubles) and len(singles) >= 2:
-        doubles.append(singles.pop() + singles.pop())
-    if len(zero_pairs) > len(doubles):
-        raise AnalysisError("An improper transfer function (more zeros than poles) has no state-space realization.")
-    for group in doubles:
-        zs = zero_pairs.pop() if zero_pairs else []
-        while len(zs) < 2 and real_zeros:
-            zs.append(real_zeros.pop())
-        sections.append((zs, group))
-    for group in singles:
-        zs = [real_zeros.pop()] if real_zeros else []
-        sections.append((zs, group))
-    if real_zeros:
-        raise AnalysisError("An improper transfer function (more zeros than poles) has no state-space realization.")
+    """Split into proper sections (zeros, poles) of <= 2 poles, complex pairs kept together, each zero group
+    paired with the nearest free poles so that every section stays close to unit gain (well conditioned)."""
+    pole_groups = _groups(zpk_.poles)
+    zero_groups = sorted(_groups(zpk_.zeros), key=len, reverse=True)  # complex pairs first
+    improper = AnalysisError("An improper transfer function (more zeros than poles) has no state-space "
+                             "realization.")
+    sections = [([], g) for g in pole_groups]
+    for zg in zero_groups:
+        centre = zg[0]
+        free = [i for i, (zs, ps) in enumerate(sections) if len(ps) - len(zs) >= len(zg)]
+        if not free and len(zg) == 2:
+            # Merge the two nearest zero-free real poles into one two-pole section for the complex pair.
+            singles = [i for i, (zs, ps) in enumerate(sections) if len(ps) == 1 and not zs]
+            if len(singles) < 2:
+                raise improper
+            singles.sort(key=lambda i: abs(sections[i][1][0] - centre))
+            i, j = singles[:2]
+            merged = ([], sections[i][1] + sections[j][1])
+            sections = [sec for k, sec in enumerate(sections) if k not in (i, j)] + [merged]
+            free = [len(sections) - 1]
+        if not free:
+            raise improper
+        best = min(free, key=lambda i: min(abs(p - centre) for p in sections[i][1]))
+        sections[best] = (sections[best][0] + list(zg), sections[best][1])
     return sections
 
 
@@ -339,7 +336,7 @@ def _section_ss(zeros, poles):
             # y = c1 x1 + c2 x2 with x1 = u/(s-p1), x2 = u/((s-p1)(s-p2)).
             Bv = np.array([[1.0], [0.0]])
             c1 = b1
-            c2 = b0 + b1 * p1
+            c2 = b0 + b1 * p2
             Cv = np.array([[c1, c2]])
         Dv = np.array([[d]])
     return A, Bv, Cv, Dv
@@ -355,7 +352,7 @@ def to_ss_arrays(zpk_):
     total_log = np.log(abs(zpk_.gain))
     for zeros, poles in _sections(zpk_):
         A, B, C, D = _section_ss(zeros, poles)
-        ref = max(np.max(np.abs(poles)), 1e-12)
+        ref = np.max(np.abs(np.concatenate([poles, np.array(zeros, dtype=complex), [1.0]])))
         with np.errstate(all="ignore"):
             section = Zpk(np.array(zeros, dtype=complex), np.array(poles, dtype=complex), 1.0)
             g = abs(section(np.array([ref * np.exp(1.0j)]))[0])
@@ -377,16 +374,12 @@ def to_ss_arrays(zpk_):
 
 
 def _balance_io(A, B, C, D):
-    """Diagonal state scaling equalizing |B_i| and |C_i| per state (keeps the transfer function)."""
-    b = np.abs(B[:, 0])
-    c = np.abs(C[0, :])
-    scale = np.where((b > 0) & (c > 0), np.sqrt(np.where(c > 0, c, 1) / np.where(b > 0, b, 1)), 1.0)
-    S = np.diag(1.0 / scale)
-    A1 = np.diag(scale) @ A @ S
-    B1 = np.diag(scale) @ B
-    C1 = C @ S
-    A3, Tb = scipy.linalg.matrix_balance(A1, permute=False)
-    return A3, np.linalg.solve(Tb, B1), C1 @ Tb, D
+    """Diagonal state scaling balancing the augmented matrix [[A, B], [C, D]] (keeps the transfer function)."""
+    n = A.shape[0]
+    M = np.block([[A, B], [C, D]])
+    _, (scale, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+    t = scale[:n] / scale[n]
+    return A / t[:, None] * t[None, :], B / t[:, None], C * t[None, :], D
 
 
 def _ss_series(first, second):
@@ -415,7 +408,63 @@ def feedback_poles(loop):
         raise AnalysisError("The loop J has J(inf) = -1: the closed loop 1/(1+J) is improper.")
     if A.shape[0] == 0:
         return np.array([], dtype=complex)
-    return _conjugate_sorted(np.linalg.eigvals(A - B @ C / d))
+    return _polish_roots(loop, _conjugate_sorted(np.linalg.eigvals(A - B @ C / d)))
+
+
+def _polish_roots(loop, roots, iterations=100):
+    """Refine the roots of 1 + J(s) by Aberth-Ehrlich iterations, J evaluated in product form.
+
+    The eigenvalues of a high-gain closed loop lose the poles that sit next to the loop's zeros; the roots of
+    D(s) + K N(s), evaluated factor by factor as D (1 + J), are as well conditioned as the zpk data allow.
+    All roots are refined together (no deflation), starting from the eigenvalues.
+    """
+    x = np.array(roots, dtype=complex)
+    n = len(x)
+    if n == 0:
+        return x
+    scale = max(np.max(np.abs(x)), 1.0)
+    x = x + 1e-13 * scale * np.exp(1j * np.arange(n))  # off the exact eigenvalues, poles and zeros
+
+    def newton_ratio(s):
+        with np.errstate(all="ignore"):
+            j = loop(s)
+            sum_d = np.sum(1.0 / (s[:, None] - loop.poles[None, :]), axis=1)
+            sum_n = np.sum(1.0 / (s[:, None] - loop.zeros[None, :]), axis=1)
+            return (1.0 + j) / (sum_d + j * sum_n)
+
+    for _ in range(iterations):
+        ratio = newton_ratio(x)
+        with np.errstate(all="ignore"):
+            diff = x[:, None] - x[None, :]
+            np.fill_diagonal(diff, np.inf)
+            repulsion = np.sum(1.0 / diff, axis=1)
+            step = ratio / (1.0 - ratio * repulsion)
+        step = np.where(np.isfinite(step), step, 0.0)
+        x = x - step
+        if np.all(np.abs(step) <= 1e-15 * np.maximum(np.abs(x), 1e-300)):
+            break
+    if not np.all(np.isfinite(x)):
+        return _conjugate_sorted(roots)
+    return _symmetrize(x)
+
+
+def _symmetrize(x):
+    """Make a root set that is conjugate-symmetric up to rounding exactly symmetric."""
+    x = np.asarray(x, dtype=complex)
+    scale = np.maximum(np.abs(x), 1e-300)
+    real_like = np.abs(x.imag) <= 1e-9 * scale
+    out = list(x[real_like].real.astype(complex))
+    upper = x[(~real_like) & (x.imag > 0)]
+    lower = list(x[(~real_like) & (x.imag < 0)])
+    for u in upper:
+        k = int(np.argmin([abs(u.conjugate() - v) for v in lower])) if lower else None
+        if k is not None:
+            v = lower.pop(k)
+            u = 0.5 * (u + v.conjugate())
+        out.extend([u, u.conjugate()])
+    for v in lower:  # unmatched (should not happen): keep as a pair with its conjugate
+        out.extend([v.conjugate(), v])
+    return _conjugate_sorted(np.array(out[:len(x)], dtype=complex))
 
 
 def closed_loop(loop):
