@@ -16,8 +16,8 @@ from maglab.design.pd import MudryPDGains, mudry_pd, mudry_pd_gains, pd_filtered
 from maglab.design.pid import PID_PARAMETER_NAMES, pid, pid_controller, pid_pole_placement
 from maglab.design.prefilter import (StepSignal, deductive_prefilter, geometric_staircase, lag_prefilter,
                                      lowpass_prefilter, staircase)
-from maglab.design.thesis import (thesis_bmethod, thesis_controller, thesis_controller_design, thesis_plant,
-                                  thesis_table41_design)
+from maglab.design.thesis import (thesis_bmethod, thesis_controller, thesis_controller_design,
+                                  thesis_controller_zpk, thesis_plant, thesis_table41_design)
 
 __all__ = [
     "BensoussanBounds", "Design", "Feedforward", "GainRange", "LeadLag", "MudryPDGains", "PID_PARAMETER_NAMES",
@@ -26,6 +26,6 @@ __all__ = [
     "lag_prefilter", "lead_at_crossover", "lead_design", "lead_lag", "lead_lag_from_section", "lowpass_prefilter",
     "make_design", "mudry_pd", "mudry_pd_gains", "pd_filtered", "pid", "pid_controller", "pid_pole_placement",
     "plot_pulse_responses", "pulse_step_response", "pulse_train", "sloped_pulse_step_response", "stabilizing_gain_range",
-    "staircase", "thesis_bmethod", "thesis_controller", "thesis_controller_design", "thesis_plant",
+    "staircase", "thesis_bmethod", "thesis_controller", "thesis_controller_design", "thesis_controller_zpk", "thesis_plant",
     "thesis_table41_design",
 ]

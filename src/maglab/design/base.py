@@ -10,7 +10,7 @@ import control
 import numpy as np
 
 from maglab.errors import DesignError
-from maglab.lti import Loop, Zpk, analyze
+from maglab.lti import Loop, LoopAnalysis, Zpk, analyze
 from maglab.validate import check_real
 
 OWNER = "the design"
@@ -116,7 +116,7 @@ class Design:
     plant: control.TransferFunction
     spec: dict
     parameters: dict
-    analysis: object
+    analysis: LoopAnalysis | None
     prefilter: control.TransferFunction | None = None
     notes: tuple = field(default=())
     controller_zpk: Zpk | None = field(default=None, repr=False, compare=False)

@@ -36,8 +36,8 @@ def pid_pole_placement(plant, zeta, omega_n_rad_s, real_pole_ratio=1.0, filter_r
 
     The derivative filter pole is put ``filter_ratio`` times above ``wn`` (``Tf = 1/(filter_ratio wn)``); the
     characteristic polynomial ``s (Tf s + 1) den + ((kp Tf + kd) s^2 + (kp + ki Tf) s + ki) num`` is then linear
-    in (kp, ki, kd), solved exactly at the three placed poles. The remaining closed-loop poles (none for a
-    second-order plant beyond one, two for the third-order maglev) are checked: unstable -> DesignError.
+    in (kp, ki, kd), solved exactly at the three placed poles. The remaining closed-loop poles (one for a
+    second-order plant, two for the third-order maglev) are not chosen but checked: unstable -> DesignError.
     """
     owner = "the PID pole placement"
     plant = as_tf(plant)

@@ -6,10 +6,8 @@ maglab's unity negative feedback and P's negative gain the stabilizing controlle
 keeps the printed numbers, :func:`thesis_bmethod` derives C from Ks on the 3.61 plant (Ksc = -6089.6 for Ks = 270).
 """
 
-import control
-
 from maglab.design.base import make_design
-from maglab.design.bmethod import bmethod
+from maglab.design.bmethod import bmethod, first_order, low_pass_power
 from maglab.design.factor import factor_plant
 from maglab.errors import DesignError
 from maglab.lti import zpk
@@ -59,19 +57,22 @@ def thesis_bmethod(leads=(), ks=TABLE43_KS, plant=None, analyze=True):
                    leads=leads, sign=-1, analyze=analyze)
 
 
-def thesis_controller(equation="4.84"):
-    """C(s) exactly as printed in eq. 4.84 (J2 = 1) or 4.88 (J2 = J21), with the sign of maglab's convention:
+def thesis_controller_zpk(equation="4.84"):
+    """C(s) exactly as printed in eq. 4.84 (J2 = 1) or 4.88 (J2 = J21), as factors, with maglab's sign:
 
     C = -6100 (1 + s/3)/(1 + s/0.019) [(1 + s/70)/(1 + s/100)] (1/(1 + s/3000))^3 (1 + s/31.34)(1 + s/181.13).
     """
     if equation not in ("4.84", "4.88"):
         raise DesignError(f"The 'equation' parameter of thesis_controller must be one of '4.84', '4.88'. "
                           f"Got {equation!r} instead.")
-    s = control.tf("s")
-    c = -6100.0 * (1 + s / 3.0) / (1 + s / 0.019) * (1 / (1 + s / 3000.0)) ** 3 * (1 + s / 31.34) * (1 + s / 181.13)
-    if equation == "4.88":
-        c = c * (1 + s / 70.0) / (1 + s / 100.0)
-    return c
+    c = (first_order(3.0, 0.019) * low_pass_power(3000.0, 3) * zpk([-31.34, -181.13], [], 1 / (31.34 * 181.13))
+         ).scaled(-6100.0)
+    return c * first_order(70.0, 100.0) if equation == "4.88" else c
+
+
+def thesis_controller(equation="4.84"):
+    """:func:`thesis_controller_zpk` as a python-control TransferFunction."""
+    return thesis_controller_zpk(equation).to_tf()
 
 
 def thesis_controller_design(equation="4.84", plant=None, analyze=True):
@@ -79,5 +80,5 @@ def thesis_controller_design(equation="4.84", plant=None, analyze=True):
     plant = thesis_plant(6) if plant is None else plant
     notes = ("Printed coefficients kept: gain 6100 (sign flipped for negative feedback), a3 = 181.13 "
              "(the 4 mm plant's) instead of 184.378.",)
-    return make_design(f"thesis_{equation}", plant, thesis_controller(equation), {"equation": equation},
+    return make_design(f"thesis_{equation}", plant, thesis_controller_zpk(equation), {"equation": equation},
                        {"equation": equation}, notes=notes, analyze=analyze)
