@@ -10,18 +10,26 @@ largest gap difference between the twin and the reference (closed loop, and inte
 held inputs).
 """
 
-import argparse
-import platform
-import statistics
-import time
+import os
 
-import numpy as np
+# Single-threaded code on small matrices: OpenBLAS's worker threads only contend for the (shared) cores and make
+# each small expm/solve up to 10x slower here. Set before NumPy is imported; an explicit setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from maglab.sim import kernel as K
-from maglab.sim.loops import replay_intervals, run_compiled, run_python
-from maglab.sim.scenario import load_scenario
-from maglab.sim.setup import prepare
-from maglab.sim.simulator import simulate
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from maglab.discrete import SamplingRuleWarning  # noqa: E402
+from maglab.sim import kernel as K  # noqa: E402
+from maglab.sim.loops import replay_intervals, run_compiled, run_python  # noqa: E402
+from maglab.sim.scenario import load_scenario  # noqa: E402
+from maglab.sim.setup import prepare  # noqa: E402
+from maglab.sim.simulator import simulate  # noqa: E402
 
 
 def _median_time(func, runs):
@@ -44,6 +52,7 @@ def bench(name, runs, duration_s=None):
     run_compiled(setup)  # JIT (or cache load) outside the timings
     kernel_s = _median_time(lambda: run_compiled(setup), max(runs, 20))
     simulate_s = _median_time(lambda: simulate(scenario), max(runs, 20))
+    prepare_s = _median_time(lambda: prepare(scenario), max(runs, 20))
     reference_s = _median_time(lambda: run_python(setup, rtol=1e-10, atol_m=1e-13), runs)
     loose_s = _median_time(lambda: run_python(setup, rtol=1e-6, atol_m=1e-10), runs)
     twin, _ = run_compiled(setup)
@@ -53,7 +62,7 @@ def bench(name, runs, duration_s=None):
     simulated_s = setup.n_samples * setup.period_s
     return {
         "scenario": name, "period_s": setup.period_s, "simulated_s": simulated_s, "substeps": setup.n_substeps,
-        "kernel_s": kernel_s, "simulate_s": simulate_s, "reference_s": reference_s, "loose_s": loose_s,
+        "kernel_s": kernel_s, "simulate_s": simulate_s, "prepare_s": prepare_s, "reference_s": reference_s, "loose_s": loose_s,
         "closed_loop_gap_diff_m": float(np.abs(twin[:, K.R_Z] - reference[:, K.R_Z]).max()),
         "loose_gap_diff_m": float(np.abs(loose[:, K.R_Z] - reference[:, K.R_Z]).max()),
         "interval_gap_diff_m": float(np.abs(replayed[:, 0] - twin[1:, K.R_Z]).max()),
@@ -68,16 +77,26 @@ def report(row):
         f"{row['substeps']} RK4 substeps per sample",
         f"  compiled kernel      {row['kernel_s'] * 1e3:9.2f} ms   {sim / row['kernel_s']:8.0f} x real time",
         f"  simulate() end to end{row['simulate_s'] * 1e3:9.2f} ms   {sim / row['simulate_s']:8.0f} x real time",
+        f"  (of which prepare()  {row['prepare_s'] * 1e3:9.2f} ms: scenario, rig, design, discretize, loop check)",
         f"  solve_ivp loop 1e-10 {row['reference_s'] * 1e3:9.2f} ms   {sim / row['reference_s']:8.1f} x real time"
-        f"   ratio kernel {row['reference_s'] / row['kernel_s']:6.0f}x, simulate() "
-        f"{row['reference_s'] / row['simulate_s']:5.0f}x",
+        f"   ratio: loop/kernel {row['reference_s'] / row['kernel_s']:5.0f}x, with prepare() on both sides "
+        f"{(row['reference_s'] + row['prepare_s']) / row['simulate_s']:5.0f}x",
         f"  solve_ivp loop 1e-6  {row['loose_s'] * 1e3:9.2f} ms   {sim / row['loose_s']:8.1f} x real time"
-        f"   ratio kernel {row['loose_s'] / row['kernel_s']:6.0f}x, simulate() "
-        f"{row['loose_s'] / row['simulate_s']:5.0f}x",
+        f"   ratio: loop/kernel {row['loose_s'] / row['kernel_s']:5.0f}x, with prepare() on both sides "
+        f"{(row['loose_s'] + row['prepare_s']) / row['simulate_s']:5.0f}x",
         f"  max |gap twin - reference|: closed loop {row['closed_loop_gap_diff_m'] * 1e6:.3g} um, "
         f"per interval (same held inputs) {row['interval_gap_diff_m'] * 1e6:.3g} um; "
         f"rtol 1e-6 loop vs reference {row['loose_gap_diff_m'] * 1e6:.3g} um",
+        f"  goals: >= 50x the solve_ivp loop: kernel {_met(row['reference_s'] / row['kernel_s'] >= 50)}, "
+        f"end to end {_met((row['reference_s'] + row['prepare_s']) / row['simulate_s'] >= 50)}; "
+        f">= 200x real time: kernel "
+        f"{_met(sim / row['kernel_s'] >= 200)}, simulate() {_met(sim / row['simulate_s'] >= 200)}; "
+        f"1 um accuracy {_met(row['interval_gap_diff_m'] < 1e-6)}",
     ])
+
+
+def _met(ok):
+    return "met" if ok else "NOT met"
 
 
 def main(argv=None):
@@ -88,14 +107,17 @@ def main(argv=None):
     parser.add_argument("--long", type=float, default=10.0, metavar="SECONDS",
                         help="also run the first scenario lengthened to SECONDS (0: skip; default 10)")
     args = parser.parse_args(argv)
+    warnings.simplefilter("ignore", SamplingRuleWarning)  # the default scenario breaks it on purpose (thesis Ts)
     print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
           f"{platform.system()} {platform.release()}")
     names = args.scenario or ["default-1khz", "default"]
-    for name in names:
-        print(report(bench(name, args.runs)))
+    rows = [bench(name, args.runs) for name in names]
     if args.long > 0:
-        print(report(bench(names[0], args.runs, args.long)))
+        rows.append(bench(names[0], args.runs, args.long))
+    for row in rows:
+        print(report(row))
+    return 0 if all(row["interval_gap_diff_m"] < 1e-6 for row in rows) else 1
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
