@@ -135,3 +135,22 @@ def test_cli_unwritable_output_is_one_line_exit_2(tmp_path, capsys):
     assert main(["simulate", str(scenario), "--out", str(blocker / "sub")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Cannot write the outputs" in err
+
+
+@pytest.mark.parametrize("tables, fragment", [
+    ({"scenario": {"rig": "heig-vd-2008"}, "operating_point": {"z0_m": 0.017}}, "has no [sensor] table"),
+    ({"sensor": {"kind": "laser", "noise_rms_V": 0.001}}, "'sensor.noise_rms_V'"),
+    ({"sensor": {"kind": "capacitive", "noise_rms_m": 1e-6}}, "'sensor.noise_rms_m'"),
+    ({"sensor": {"kind": "coaxial_lasers", "distance_m": 0.05}}, "'sensor.distance_m'"),
+    ({"sensor": {"kind": "rig", "distance_m": 0.1}}, "coaxial_lasers"),
+    ({"dac": {"min_V": -10.0, "max_V": 0.2}}, "excludes the equilibrium driver input"),
+    ({"disturbances": [{"kind": "ripple", "amplitude_V": 0.1}, {"kind": "ripple", "amplitude_V": 0.2}]},
+     "one 'ripple'"),
+    ({"disturbances": [{"kind": "added_mass", "time_s": 0.1, "mass_kg": -0.02}]}, "non-positive"),
+    ({"disturbances": [{"kind": "force_step", "force_N": 0.1}]}, "'disturbances[0].time_s'"),
+    ({"scenario": {"rig": "no-such-rig"}}, "'scenario.rig'"),
+])
+def test_setup_errors_name_the_field(tables, fragment):
+    with pytest.raises(ScenarioError) as info:
+        simulate(scenario_from_dict(_with(**tables)))
+    assert fragment in str(info.value)
