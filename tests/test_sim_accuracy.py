@@ -62,3 +62,18 @@ def test_current_driver_rig_matches_the_reference():
     error, twin = _closed_loop_gap_error(scenario)
     assert error < ONE_UM
     assert twin[:, K.R_Z].max() > 0.0175
+
+
+def test_step_doubling_controls_the_error_where_a_fixed_step_fails():
+    """One RK4 step per 10 ms sample is unstable for the 628 rad/s sensor lag (h * rate = 6.3); with a
+    tolerance the kernel doubles the substeps until two solutions agree, and lands on the reference."""
+    base = load_scenario("default").replace(sensor={"adc_bits": 0}, dac={"bits": 0}, integration={"substeps": 1})
+    fixed = prepare(base)
+    fixed_record, _ = run_compiled(fixed)
+    reference, _ = run_python(fixed, rtol=1e-10, atol_m=1e-13)
+    assert not np.all(np.abs(fixed_record[:, K.R_Z] - reference[:, K.R_Z]) < 1e-4)  # wrong or blown up
+    controlled = prepare(base.replace(integration={"tolerance_m": 1e-9}))
+    record, _ = run_compiled(controlled)
+    assert np.abs(record[:, K.R_Z] - reference[:, K.R_Z]).max() < ONE_UM
+    assert record[:, K.R_SUBSTEPS].max() >= 16  # it had to refine once the ball moved
+    assert 0.0 <= record[:, K.R_ERR_EST].max() < 1e-9

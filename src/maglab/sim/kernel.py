@@ -2,8 +2,9 @@
 
 Continuous state ``x = (z_m, v_m_per_s, i_A, u_filtered_V, y_sensor)``: the gap, its rate, the coil current, the
 driver input after the optional driver bandwidth, and the analog sensor output after its bandwidth (in the
-sensor's unit). Between samples the driver input is held (ZOH) and the state is integrated with a fixed-step RK4
-whose substep is chosen by the caller from the fastest time constant. At each sample the digital side
+sensor's unit). Between samples the driver input is held (ZOH) and the state is integrated with RK4: a fixed
+number of substeps chosen by the caller from the fastest time constant, or, with a tolerance, step doubling
+until two solutions agree (:func:`controlled_interval`). At each sample the digital side
 (:func:`digital_step`) measures, runs the controller sections and the DAC. The force law is the generic
 ``F = kF i^2 / (2 (k2 + z)^2)``, ``L(z) = L0 + kL / (k2 + z)`` (reluctance: kF = kL = k1; constant-inductance:
 kF = 2k, kL = 0), the motional EMF ``i v dL/dz`` switched by a flag.
@@ -25,8 +26,10 @@ D_COAX_D, D_BALL_D, D_U0, D_ANTI_WINDUP, D_GAIN = 7, 8, 9, 10, 11
 N_DIGITAL = 12
 # Columns of the per-sample record.
 (R_T, R_REF, R_Z, R_V, R_I, R_DRV_OUT, R_U_IN, R_SENSOR, R_ZMEAS, R_ERR, R_UCTRL, R_FDIST, R_MASS,
- R_SAT_DRIVER, R_SAT_DAC, R_SAT_ADC, R_LIMITER, R_CONTACT, R_U_FILT, R_SENSOR_ANALOG) = range(20)
-N_RECORD = 20
+ R_SAT_DRIVER, R_SAT_DAC, R_SAT_ADC, R_LIMITER, R_CONTACT, R_U_FILT, R_SENSOR_ANALOG, R_SUBSTEPS,
+ R_ERR_EST) = range(22)
+N_RECORD = 22
+MAX_SUBSTEPS = 1 << 16  # step doubling stops here
 
 
 @njit(cache=True)
@@ -109,6 +112,30 @@ def rk4_interval(t0, x, u_held, force_N, mass_kg, h, n_sub, p, bp, slopes, inter
 
 
 @njit(cache=True)
+def controlled_interval(t0, x, u_held, force_N, mass_kg, period_s, n_sub, tol_m, p, bp, slopes, intercepts, work,
+                        coarse, fine):
+    """Advance ``x`` in place over one sample period. ``tol_m <= 0``: ``n_sub`` fixed RK4 substeps. Otherwise
+    step doubling: n and 2n substeps from the same state, doubling n until the two gaps agree within ``tol_m``;
+    the 2n solution is kept. Returns (stop touched, substeps used, gap error estimate of the kept solution (m),
+    Richardson |z_2n - z_n| / 15; -1 when not estimated)."""
+    if tol_m <= 0.0:
+        return rk4_interval(t0, x, u_held, force_N, mass_kg, period_s / n_sub, n_sub, p, bp, slopes, intercepts,
+                            work), n_sub, -1.0
+    n = n_sub
+    while True:
+        coarse[:] = x
+        fine[:] = x
+        rk4_interval(t0, coarse, u_held, force_N, mass_kg, period_s / n, n, p, bp, slopes, intercepts, work)
+        contact = rk4_interval(t0, fine, u_held, force_N, mass_kg, period_s / (2 * n), 2 * n, p, bp, slopes,
+                               intercepts, work)
+        difference = abs(fine[0] - coarse[0])
+        if (difference <= tol_m and np.all(np.isfinite(fine))) or 2 * n >= MAX_SUBSTEPS:
+            x[:] = fine
+            return contact, 2 * n, difference / 15.0
+        n *= 2
+
+
+@njit(cache=True)
 def sections_step(e, b, a, low, high, state, anti_windup):
     """One sample of a cascade of DF-II-transposed sections with a limiter on each output.
 
@@ -171,15 +198,17 @@ def digital_step(k, x, reference_m, noise, dig, bp, slopes, intercepts, b, a, lo
 
 @njit(cache=True)
 def run_loop(x, reference_m, force_N, mass_kg, noise, p, dig, bp, slopes, intercepts, b, a, low, high,
-             period_s, n_sub, delay_samples, record):
+             period_s, n_sub, tol_m, delay_samples, record):
     """The whole sampled-data simulation: for each sample k, record the state, run :func:`digital_step`, hold its
-    output and integrate to the next sample. ``force_N``/``mass_kg`` are per-sample (disturbances on the sample
-    clock); ``record`` is (n, N_RECORD), filled in place; ``x`` ends as the final state."""
+    output and integrate to the next sample (:func:`controlled_interval`). ``force_N``/``mass_kg`` are per-sample
+    (disturbances on the sample clock); ``record`` is (n, N_RECORD), filled in place; ``x`` ends as the final
+    state."""
     n = reference_m.size
     cstate = np.zeros((b.shape[0], 2))
     delay_buf = np.zeros(delay_samples + 1)
     work = np.zeros((5, x.size))
-    h = period_s / n_sub
+    coarse = np.zeros(x.size)
+    fine = np.zeros(x.size)
     for k in range(n):
         t = k * period_s
         rec = record[k]
@@ -200,5 +229,8 @@ def run_loop(x, reference_m, force_N, mass_kg, noise, p, dig, bp, slopes, interc
         rec[R_MASS] = mass_kg[k]
         rec[R_SAT_DRIVER] = 1.0 if saturated else 0.0
         at_stop = -1 if x[0] <= 0.0 else (1 if x[0] >= p[P_ZMAX] else 0)
-        touched = rk4_interval(t, x, u_held, force_N[k], mass_kg[k], h, n_sub, p, bp, slopes, intercepts, work)
+        touched, used, estimate = controlled_interval(t, x, u_held, force_N[k], mass_kg[k], period_s, n_sub, tol_m,
+                                                      p, bp, slopes, intercepts, work, coarse, fine)
         rec[R_CONTACT] = touched if touched != 0 else at_stop
+        rec[R_SUBSTEPS] = used
+        rec[R_ERR_EST] = estimate

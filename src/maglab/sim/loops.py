@@ -45,7 +45,7 @@ def run_compiled(setup):
     c = setup.curve
     K.run_loop(x, setup.reference_m, setup.force_N, setup.mass_kg, setup.noise, setup.params, setup.digital,
                c.breakpoints_m, c.slopes_V_per_m, c.intercepts_V, b, a, low, high, setup.period_s,
-               setup.n_substeps, setup.delay_samples, record)
+               setup.n_substeps, setup.tolerance_m, setup.delay_samples, record)
     return record, x
 
 
@@ -105,4 +105,5 @@ def run_python(setup, rtol=1e-8, atol_m=1e-12, method="DOP853"):
         x = sol.y[:, -1].copy()
         touched = int(K.apply_stops(x, p[K.P_ZMAX]))
         rec[K.R_CONTACT] = touched if touched != 0 else at_stop
+        rec[K.R_SUBSTEPS], rec[K.R_ERR_EST] = sol.t.size - 1, -1.0  # solve_ivp's own steps, its own error control
     return record, x

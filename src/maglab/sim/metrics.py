@@ -4,6 +4,7 @@ Step metrics refer to the last change of the reference (time ``step_time_s``, si
 ``final_gap_m`` is the mean gap over the last 5 % of the run; the settling time is the last time, after the step,
 that ``|z - final_gap| > band * |step|`` (reported for the 2 % and 5 % bands; None if the run ends outside
 the band); overshoot ``100 * max((z - final) * sign(step)) / |step|`` (>= 0); static error ``r_final - final_gap``.
+With a step-doubling tolerance, ``integration_error_estimate_m`` is the largest per-interval estimate (else None).
 """
 
 from dataclasses import asdict, dataclass
@@ -41,6 +42,8 @@ class SimulationMetrics:
     hit_stop: object
     first_contact_s: object
     lift_off_s: object
+    max_substeps: int
+    integration_error_estimate_m: object
 
     def to_dict(self):
         return asdict(self)
@@ -98,6 +101,7 @@ def compute_metrics(record, period_s, voltage_driver=True):
     out = record[:, K.R_DRV_OUT]
     current, control = record[:, K.R_I], record[:, K.R_UCTRL]
     levitated, stop, first_contact, lift_off = _contacts(t, record[:, K.R_CONTACT])
+    estimates = record[:, K.R_ERR_EST]
 
     def duration(column):
         return float(np.sum(record[:, column] > 0.5) * period_s)
@@ -112,4 +116,6 @@ def compute_metrics(record, period_s, voltage_driver=True):
         peak_control_V=float(np.max(np.abs(control))), rms_control_V=float(np.sqrt(np.mean(control**2))),
         driver_saturation_s=duration(K.R_SAT_DRIVER), dac_saturation_s=duration(K.R_SAT_DAC),
         adc_clipping_s=duration(K.R_SAT_ADC), limiter_active_s=duration(K.R_LIMITER),
-        levitated=levitated, hit_stop=stop, first_contact_s=first_contact, lift_off_s=lift_off)
+        levitated=levitated, hit_stop=stop, first_contact_s=first_contact, lift_off_s=lift_off,
+        max_substeps=int(np.max(record[:, K.R_SUBSTEPS])),
+        integration_error_estimate_m=float(np.max(estimates)) if np.any(estimates >= 0.0) else None)

@@ -21,7 +21,7 @@ DISTURBANCE_KINDS = ("force_step", "force_impulse", "added_mass", "ripple")
 
 # Allowed keys per table; the value says how to check it.
 _SCHEMA = {
-    "scenario": {"name": "str", "description": "str", "rig": "str", "duration_s": "positive", "seed": "int"},
+    "scenario": {"name": "str", "description": "str", "rig": "str", "duration_s": "positive", "seed": "count"},
     "operating_point": {"z0_m": "positive", "start": "str"},
     "controller": {"expression": "str", "design": "str", "method": "str", "prewarp_rad_s": "positive",
                    "anti_windup": "bool", "output_min_V": "real", "output_max_V": "real"},
@@ -33,7 +33,7 @@ _SCHEMA = {
                "adc_max_m": "real", "adc_bits": "count", "distance_m": "positive", "ball_diameter_m": "positive"},
     "dac": {"min_V": "real", "max_V": "real", "bits": "count"},
     "driver": {"bandwidth_Hz": "nonnegative"},
-    "integration": {"max_substep_s": "positive"},
+    "integration": {"max_substep_s": "positive", "substeps": "count", "tolerance_m": "positive"},
 }
 _DISTURBANCE_KEYS = {
     "force_step": {"kind": "str", "time_s": "nonnegative", "force_N": "real", "duration_s": "positive"},
@@ -100,8 +100,6 @@ def _check(value, kind, name):
         if not isinstance(value, bool):
             raise ScenarioError(f"The '{name}' parameter of {OWNER} must be true or false. Got {value!r} instead.")
         return value
-    if kind == "int":
-        return check_int(value, name, OWNER, ScenarioError, minimum=0)
     if kind == "count":
         return check_int(value, name, OWNER, ScenarioError, minimum=0)
     if kind == "positive":

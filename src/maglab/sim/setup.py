@@ -51,6 +51,7 @@ class TwinSetup:
     sensor_unit: str
     delay_samples: int
     n_substeps: int
+    tolerance_m: float  # step-doubling tolerance on the gap per sample interval; 0 = fixed substeps
     x0: np.ndarray
     compiled: bool
     warnings: tuple
@@ -274,6 +275,11 @@ def prepare(scenario, controller=None):
     n_sub = max(1, math.ceil(period_s * rate / RK4_STEP_TIMES_RATE))
     if "max_substep_s" in scenario.integration:
         n_sub = max(n_sub, math.ceil(period_s / scenario.integration["max_substep_s"] - 1e-9))
+    if "substeps" in scenario.integration:
+        n_sub = scenario.integration["substeps"]
+        if n_sub < 1:
+            raise ScenarioError(f"The 'integration.substeps' parameter of {OWNER} must be an integer >= 1. "
+                                f"Got {n_sub!r} instead.")
     dac = scenario.dac
     dac_lo, dac_hi, dac_bits = dac.get("min_V", DEFAULT_DAC[0]), dac.get("max_V", DEFAULT_DAC[1]), \
         dac.get("bits", DEFAULT_DAC[2])
@@ -298,6 +304,7 @@ def prepare(scenario, controller=None):
     return TwinSetup(scenario=scenario, rig=rig, plant=plant, operating_point=op, controller=controller,
                      difference_equation=deq, period_s=period_s, reference_m=reference, force_N=force, mass_kg=mass,
                      noise=noise, params=params, digital=digital, curve=sensor["curve"], sensor_kind=sensor["kind"],
-                     sensor_unit=sensor["unit"], delay_samples=sensor["delay"], n_substeps=n_sub, x0=x0,
+                     sensor_unit=sensor["unit"], delay_samples=sensor["delay"], n_substeps=n_sub,
+                     tolerance_m=scenario.integration.get("tolerance_m", 0.0), x0=x0,
                      compiled=rig.magnet.name in COMPILED_LAWS, warnings=tuple(messages),
                      spectral_radius=spectral_radius)
