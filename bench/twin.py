@@ -51,6 +51,9 @@ def bench(name, runs, duration_s=None):
     setup = prepare(scenario)
     run_compiled(setup)  # JIT (or cache load) outside the timings
     kernel_s = _median_time(lambda: run_compiled(setup), max(runs, 20))
+    controlled = prepare(scenario.replace(integration={"tolerance_m": 1e-9}))
+    run_compiled(controlled)
+    controlled_s = _median_time(lambda: run_compiled(controlled), max(runs, 20))
     simulate_s = _median_time(lambda: simulate(scenario), max(runs, 20))
     prepare_s = _median_time(lambda: prepare(scenario), max(runs, 20))
     reference_s = _median_time(lambda: run_python(setup, rtol=1e-10, atol_m=1e-13), runs)
@@ -62,7 +65,7 @@ def bench(name, runs, duration_s=None):
     simulated_s = setup.n_samples * setup.period_s
     return {
         "scenario": name, "period_s": setup.period_s, "simulated_s": simulated_s, "substeps": setup.n_substeps,
-        "kernel_s": kernel_s, "simulate_s": simulate_s, "prepare_s": prepare_s, "reference_s": reference_s, "loose_s": loose_s,
+        "kernel_s": kernel_s, "controlled_s": controlled_s, "simulate_s": simulate_s, "prepare_s": prepare_s, "reference_s": reference_s, "loose_s": loose_s,
         "closed_loop_gap_diff_m": float(np.abs(twin[:, K.R_Z] - reference[:, K.R_Z]).max()),
         "loose_gap_diff_m": float(np.abs(loose[:, K.R_Z] - reference[:, K.R_Z]).max()),
         "interval_gap_diff_m": float(np.abs(replayed[:, 0] - twin[1:, K.R_Z]).max()),
@@ -76,6 +79,8 @@ def report(row):
         f"scenario {row['scenario']}: {sim:g} s simulated at T = {row['period_s'] * 1e3:g} ms, "
         f"{row['substeps']} RK4 substeps per sample",
         f"  compiled kernel      {row['kernel_s'] * 1e3:9.2f} ms   {sim / row['kernel_s']:8.0f} x real time",
+        f"  kernel, tol 1e-9 m   {row['controlled_s'] * 1e3:9.2f} ms   {sim / row['controlled_s']:8.0f} x real time"
+        f"   (step-doubling error control)",
         f"  simulate() end to end{row['simulate_s'] * 1e3:9.2f} ms   {sim / row['simulate_s']:8.0f} x real time",
         f"  (of which prepare()  {row['prepare_s'] * 1e3:9.2f} ms: scenario, rig, design, discretize, loop check)",
         f"  solve_ivp loop 1e-10 {row['reference_s'] * 1e3:9.2f} ms   {sim / row['reference_s']:8.1f} x real time"
