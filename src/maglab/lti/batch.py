@@ -230,26 +230,40 @@ def _grid(p, c, scale, tol):
 
 
 @njit(cache=True)
-def _level(t, args):
-    """kind 0: |y - final| - level; kind 1: sign y - level; kind 2: |y| - level (args: p, c, final, kind, sign,
-    level)."""
-    p, c, final, kind, sign, level = args
-    y = _y(p, c, final, t)
-    if kind == 0:
-        return abs(y - final) - level
-    return (sign * y if kind == 1 else abs(y)) - level
+def _value(x, args):
+    """The functions the kernels search, selected by ``kind`` in ``args = (a0, a1, a2, a3, f0, kind, f1, f2)``.
+
+    Time (x = t; a0, a1 = poles, coefficients; f0 = final value, f1 = sign, f2 = level): kind 0 ``|y - final| -
+    level``, 1 ``sign y - level``, 2 ``|y| - level``. Frequency (x = log w; a0..a3 = numerator, denominator of the
+    given system, plant numerator, denominator; f0 = 1 when the given system is the loop J): kind 10 ``log |J|``,
+    11 ``Im J / |J|``, 12 ``|S|``, 13 ``|T|``, 14 ``|C|``.
+    """
+    a0, a1, a2, a3, f0, kind, f1, f2 = args
+    if kind < 10:
+        y = _y(a0, a1, f0, x)
+        if kind == 0:
+            return abs(y - f0) - f2
+        return (f1 * y if kind == 1 else abs(y)) - f2
+    j, c = _loop_controller(x, a0, a1, a2, a3, f0 > 0.5)
+    if kind == 10:
+        return np.log(abs(j))
+    if kind == 11:
+        return j.imag / abs(j)
+    if kind == 12:
+        return 1.0 / abs(1.0 + j)
+    return abs(j / (1.0 + j)) if kind == 13 else abs(c)
 
 
 @njit(cache=True)
-def _root(f, args, lo, hi):
-    """Root of ``f(x, args)`` in [lo, hi] (values of other signs at the ends) by the Illinois method."""
-    f_lo, f_hi = f(lo, args), f(hi, args)
+def _root(args, lo, hi):
+    """Root of ``_value(x, args)`` in [lo, hi] (values of other signs at the ends) by the Illinois method."""
+    f_lo, f_hi = _value(lo, args), _value(hi, args)
     x, side = 0.5 * (lo + hi), 0
     for _ in range(100):
         x = 0.5 * (lo + hi) if f_hi == f_lo else (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         if not min(lo, hi) <= x <= max(lo, hi):
             x = 0.5 * (lo + hi)
-        f_x = f(x, args)
+        f_x = _value(x, args)
         if f_x == 0.0 or abs(hi - lo) <= 1e-15 * max(abs(hi), abs(lo)):
             break
         if (f_x > 0) == (f_lo > 0):
@@ -266,70 +280,84 @@ def _root(f, args, lo, hi):
 
 
 @njit(cache=True)
-def _peak(f, args, grid, values):
-    """(x, value) of the largest sample of ``values`` on ``grid``, refined by golden section on ``f(x, args)``
-    between the sample's neighbours."""
-    at = np.argmax(values)
-    best = values[at]
-    if at == 0 or at == grid.size - 1:
-        return grid[at], best
+def _golden(args, a, b):
+    """(x, value) of the maximum of ``_value(x, args)`` on [a, b] by golden-section search."""
     ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    a, b = grid[at - 1], grid[at + 1]
     x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
-    f1, f2 = f(x1, args), f(x2, args)
+    f1, f2 = _value(x1, args), _value(x2, args)
     for _ in range(200):
         if b - a <= 1e-13 * max(abs(a), abs(b)):
             break
         if f2 > f1:
             a, x1, f1 = x1, x2, f2
             x2 = a + ratio * (b - a)
-            f2 = f(x2, args)
+            f2 = _value(x2, args)
         else:
             b, x2, f2 = x2, x1, f1
             x1 = b - ratio * (b - a)
-            f1 = f(x1, args)
-    x, v = (x1, f1) if f1 >= f2 else (x2, f2)
-    return (x, v) if v > best else (grid[at], best)
+            f1 = _value(x1, args)
+    return (x1, f1) if f1 >= f2 else (x2, f2)
+
+
+@njit(cache=True)
+def _peak(args, grid, values):
+    """(x, value) of the largest sample of ``values`` on ``grid``, refined between the sample's neighbours."""
+    at = np.argmax(values)
+    if at == 0 or at == grid.size - 1:
+        return grid[at], values[at]
+    x, v = _golden(args, grid[at - 1], grid[at + 1])
+    return (x, v) if v > values[at] else (grid[at], values[at])
 
 
 @njit(cache=True)
 def _sampled(t, args):
     values = np.empty(t.size)
     for k in range(t.size):
-        values[k] = _level(t[k], args)
+        values[k] = _value(t[k], args)
     return values
 
 
 @njit(cache=True)
 def _step_kernel(poles, coef, finals, out):
     """Per row: settling 2 %, settling 5 %, rise time, overshoot %, peak time, peak value (see docs/architecture)."""
+    none = np.zeros(0, dtype=np.complex128)
     for r in range(poles.shape[0]):
         p, c, final = poles[r], coef[r], finals[r]
         mag, sign = abs(final), 1.0 if final > 0 else -1.0
         t = _grid(p, c, mag, _ENVELOPE_TOL)
-        y = _sampled(t, (p, c, final, 1, 1.0, 0.0))
+        y = _sampled(t, (p, c, none, none, final, 1, 1.0, 0.0))
         for b, band in enumerate((0.02, 0.05)):
+            args = (p, c, none, none, final, 0, sign, band * mag)
             last = -1
             for k in range(t.size - 1, -1, -1):
                 if abs(y[k] - final) > band * mag:
                     last = k
                     break
-            out[r, b] = 0.0 if last < 0 else np.nan if last == t.size - 1 else \
-                _root(_level, (p, c, final, 0, sign, band * mag), t[last], t[last + 1])
+            if last == t.size - 1:
+                out[r, b] = np.nan
+                continue
+            lo, hi = (t[last], t[last + 1]) if last >= 0 else (0.0, 0.0)
+            for k in range(max(last + 1, 1), t.size - 1):  # excursions out of the band between two samples
+                e0, e1, e2 = abs(y[k - 1] - final), abs(y[k] - final), abs(y[k + 1] - final)
+                if e1 >= e0 and e1 >= e2:
+                    x, v = _golden(args, t[k - 1], t[k + 1])
+                    if v > 0:
+                        lo, hi = x, t[k + 1]
+            out[r, b] = _root(args, lo, hi) if hi > 0 else 0.0
         crossing = np.empty(2)
         for j, fraction in enumerate((0.1, 0.9)):
             crossing[j] = np.nan
             for k in range(t.size):
                 if sign * y[k] >= fraction * mag:
-                    crossing[j] = 0.0 if k == 0 else _root(_level, (p, c, final, 1, sign, fraction * mag),
-                                                           t[k - 1], t[k])
+                    crossing[j] = 0.0 if k == 0 else _root((p, c, none, none, final, 1, sign,
+                                                            fraction * mag), t[k - 1], t[k])
                     break
         out[r, 2] = crossing[1] - crossing[0]
-        args = (p, c, final, 1, sign, 0.0)
-        t_peak, y_peak = _peak(_level, args, t, sign * y)
+        args = (p, c, none, none, final, 1, sign, 0.0)
+        t_peak, y_peak = _peak(args, t, sign * y)
         if y_peak - mag < _ENVELOPE_TOL * mag:  # a small overshoot may come after the grid's end
             t_long = _grid(p, c, mag, _PEAK_TAIL_TOL)
-            t_late, y_late = _peak(_level, args, t_long, _sampled(t_long, args))
+            t_late, y_late = _peak(args, t_long, _sampled(t_long, args))
             if y_late > y_peak:
                 t_peak, y_peak = t_late, y_late
         overshoot = 100.0 * (y_peak - mag) / mag
@@ -342,12 +370,13 @@ def _step_kernel(poles, coef, finals, out):
 @njit(cache=True)
 def _abs_peak_kernel(poles, coef, finals, directs, out):
     """Per row: max |y(t)| over t >= 0 (including y(0+) and y(inf))."""
+    none = np.zeros(0, dtype=np.complex128)
     for r in range(poles.shape[0]):
         p, c, final = poles[r], coef[r], finals[r]
         limit = max(abs(final), abs(directs[r]))
         t = _grid(p, c, max(limit, np.sum(np.abs(c))), _ENVELOPE_TOL)
-        args = (p, c, final, 2, 1.0, 0.0)
-        out[r] = max(_peak(_level, args, t, _sampled(t, args))[1], limit)
+        args = (p, c, none, none, final, 2, 1.0, 0.0)
+        out[r] = max(_peak(args, t, _sampled(t, args))[1], limit)
 
 
 def _exact_zpk(num, den, poles):
@@ -436,23 +465,10 @@ def _loop_controller(x, num, den, pn, pd, loop_given):
 
 
 @njit(cache=True)
-def _freq_value(x, args):
-    """kind 0: log|J|; 1: Im J/|J|; 2: |S|; 3: |T|; 4: |C| at w = exp(x)."""
-    num, den, pn, pd, loop_given, kind = args
-    j, c = _loop_controller(x, num, den, pn, pd, loop_given)
-    if kind == 0:
-        return np.log(abs(j))
-    if kind == 1:
-        return j.imag / abs(j)
-    if kind == 2:
-        return 1.0 / abs(1.0 + j)
-    return abs(j / (1.0 + j)) if kind == 3 else abs(c)
-
-
-@njit(cache=True)
 def _frequency_kernel(num, den, pn, pd, loop_given, log_lo, log_hi, out):
     """Per row: PM (smallest in magnitude), its w_c, nearest lower/upper gain margins of the interior phase
     crossings, and the sampled-then-refined peaks of |S|, |T|, |C| (the w = 0 and w -> inf limits are added later)."""
+    given_flag = 1.0 if loop_given else 0.0
     for r in range(num.shape[0]):
         n = int(np.ceil(_POINTS_PER_DECADE * (log_hi[r] - log_lo[r]) / np.log(10.0))) + 1
         x = np.linspace(log_lo[r], log_hi[r], n)
@@ -465,13 +481,13 @@ def _frequency_kernel(num, den, pn, pd, loop_given, log_lo, log_hi, out):
         for k in range(n - 1):
             a, b = vals[0, k], vals[0, k + 1]
             if np.isfinite(a) and np.isfinite(b) and (a > 0) != (b > 0):
-                xc = _root(_freq_value, (num[r], den[r], pn, pd, loop_given, 0), x[k], x[k + 1])
+                xc = _root((num[r], den[r], pn, pd, given_flag, 10, 0.0, 0.0), x[k], x[k + 1])
                 j = _loop_controller(xc, num[r], den[r], pn, pd, loop_given)[0]
                 margin = np.degrees(np.angle(-j))
                 if np.isnan(pm) or abs(margin) < abs(pm):
                     pm, wc = margin, np.exp(xc)
             if (vals[1, k] > 0) != (vals[1, k + 1] > 0) and (real[k] < 0 or real[k + 1] < 0):
-                xp = _root(_freq_value, (num[r], den[r], pn, pd, loop_given, 1), x[k], x[k + 1])
+                xp = _root((num[r], den[r], pn, pd, given_flag, 11, 0.0, 0.0), x[k], x[k + 1])
                 j = _loop_controller(xp, num[r], den[r], pn, pd, loop_given)[0]
                 if j.real < 0:
                     g = -20.0 * np.log10(abs(j))
@@ -481,7 +497,7 @@ def _frequency_kernel(num, den, pn, pd, loop_given, log_lo, log_hi, out):
                         upper = min(upper, g)
         out[r, 0], out[r, 1], out[r, 2], out[r, 3] = pm, wc, lower, upper
         for kind in range(2, 5):
-            out[r, 2 + kind] = _peak(_freq_value, (num[r], den[r], pn, pd, loop_given, kind), x, vals[kind])[1]
+            out[r, 2 + kind] = _peak((num[r], den[r], pn, pd, given_flag, 10 + kind, 0.0, 0.0), x, vals[kind])[1]
 
 
 def _s_mag(v):
@@ -503,7 +519,8 @@ def _frequency_metrics(num, den, loop_given, pn, pd, jn, jd, cn, cd, cl_poles):
     low = np.fmin(low, np.min(np.where(mags > 0, mags, np.inf), axis=1, initial=np.inf))
     high = np.fmax(high, np.max(mags, axis=1, initial=0.0))
     block = np.empty((jn.shape[0], 7))
-    _frequency_kernel(num, den, pn, pd, loop_given, np.log(low) - 2 * np.log(10.0), np.log(high) + 2 * np.log(10.0),
+    _frequency_kernel(num.astype(complex), den.astype(complex), pn.astype(complex), pd.astype(complex), loop_given,
+                      np.log(low) - 2 * np.log(10.0), np.log(high) + 2 * np.log(10.0),
                       block)
     lower, upper = block[:, 2], block[:, 3]
     with np.errstate(divide="ignore", invalid="ignore"):
