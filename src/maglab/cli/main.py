@@ -7,12 +7,14 @@ from maglab import __version__
 from maglab.cli import discretize_cmd, identify_cmd, linearize_cmd, report_cmd, reproduce_cmd, rig_cmd, simulate_cmd
 from maglab.cli import design_cmd, prefilter_cmd
 from maglab.cli import tune_cmd
+from maglab.cli import analyze_cmd
 from maglab.errors import MaglabError
 
 # Each module exposes register(subparsers); its parsers set a `handler(args) -> int | None` default.
 COMMAND_MODULES = [rig_cmd, linearize_cmd, identify_cmd, discretize_cmd, simulate_cmd, reproduce_cmd, report_cmd]
 COMMAND_MODULES += [design_cmd, prefilter_cmd]
 COMMAND_MODULES += [tune_cmd]
+COMMAND_MODULES += [analyze_cmd]
 
 
 class _Parser(argparse.ArgumentParser):

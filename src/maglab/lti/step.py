@@ -194,6 +194,25 @@ def step_peak_abs(sys):
     return StepPeak(True, peak, at, response.final)
 
 
+def step_response(sys, t_end_s=None, points=2001):
+    """(t in s, y) of the exact unit-step response of a stable ``sys`` on a uniform grid up to ``t_end_s``
+    (default: the horizon that resolves every mode). Raises AnalysisError when it does not converge."""
+    zpk_ = as_zpk(sys)
+    if not zpk_.is_proper:
+        raise AnalysisError("The step response of an improper system contains impulses.")
+    if np.any(_on_axis(zpk_.poles)) or np.any(zpk_.poles.real > 0):
+        raise AnalysisError("The step response of an unstable system does not converge; there is nothing to plot.")
+    if len(zpk_.poles) == 0 or zpk_.gain == 0:
+        t = np.linspace(0.0, 1.0 if t_end_s is None else t_end_s, points)
+        return t, np.full(points, float(zpk_.gain))
+    response = _StepResponse(*to_ss_arrays(zpk_))
+    if t_end_s is None:
+        t_end_s = response.horizon_and_grid(0.02)[0]
+    t = np.linspace(0.0, float(t_end_s), points)
+    dev = response.deviation(t) if response.modal else response.deviation_on_grid(t)
+    return t, dev + response.final
+
+
 def _zero_final_grid(response):
     horizon, t = response.horizon_and_grid(0.02)
     if not response.modal:
