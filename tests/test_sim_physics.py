@@ -144,3 +144,19 @@ def test_coaxial_lasers_average_two_noisy_readings():
     residual = result.series["measured_gap_m"] - result.series["gap_m"]
     assert np.std(residual) == pytest.approx(sigma / np.sqrt(2.0), rel=0.1)
     assert result.metrics.levitated
+
+
+def test_prefilter_shapes_the_reference_and_cuts_the_overshoot():
+    """Thesis chapter 5: a first-order prefilter on the reference of the 4.88 loop; the step still counts from
+    the first sample the prefiltered reference moves."""
+    step = {"kind": "step", "step_m": 0.0005, "time_s": 0.05}
+    plain = simulate(_scenario(controller={"design": "thesis-4.88"}, scenario={"duration_s": 2.0}, reference=step))
+    shaped = simulate(_scenario(controller={"design": "thesis-4.88"}, scenario={"duration_s": 2.0},
+                                reference={**step, "prefilter": "1/(1+s/5)"}))
+    r, t = shaped.series["reference_m"], shaped.series["time_s"]
+    tau = 0.2  # 1/(1+s/5): r - z0 = 0.5 mm (1 - exp(-(t - 0.05)/0.2)) at the samples, to the Tustin accuracy
+    expected = 0.006 + 0.0005 * (1.0 - np.exp(-(t - 0.05) / tau)) * (t >= 0.05)
+    tustin_jump = 0.0005 * 0.001 / (2.0 * tau + 0.001)  # Tustin's feedthrough b0 at the step sample
+    assert np.abs(r - expected).max() == pytest.approx(tustin_jump, rel=0.01)
+    assert shaped.metrics.step_time_s == pytest.approx(0.05, abs=1e-3)
+    assert shaped.metrics.overshoot_pct < 0.5 * plain.metrics.overshoot_pct
