@@ -159,7 +159,8 @@ def _encode(fig):
     out = {}
     for fmt in FORMATS:
         buffer = io.BytesIO()
-        fig.savefig(buffer, format=fmt, bbox_inches="tight", dpi=120)
+        with matplotlib.rc_context({"svg.fonttype": "none"}):  # SVG text stays text (searchable, editable)
+            fig.savefig(buffer, format=fmt, bbox_inches="tight", dpi=120)
         out[fmt] = buffer.getvalue()
     return out
 
