@@ -193,8 +193,8 @@ def _y(p, c, final, t):
 
 
 @njit(cache=True)
-def _grid(p, c, scale, tol):
-    """Time grid ending where the envelope sum |c_i| exp(Re p_i t) is below ``tol * scale``: a uniform grid with
+def _response(p, c, final, scale, tol):
+    """(t, y): the step response on a time grid ending where the envelope sum |c_i| exp(Re p_i t) is below ``tol * scale``: a uniform grid with
     ``_SAMPLES_PER_PERIOD`` samples per period of every long-lived significant mode, plus a log grid from 1/20 of
     the fastest time constant resolving the short-lived ones (significant: above 0.2 % of ``scale``)."""
     amp, sig = np.abs(c), p.real
@@ -221,12 +221,25 @@ def _grid(p, c, scale, tol):
             n_d = max(n_d, 2.3 * _SAMPLES_PER_PERIOD * cycles)
     n_u, n_d = int(np.ceil(min(n_u, 4096.0))), int(np.ceil(min(n_d, 512.0)))
     decades = int(np.ceil(min(max(np.log10(t_end * fast * 20.0), 1.0), 12.0)))
-    grid = np.empty(n_u + 1 + decades * n_d + 1)
-    for k in range(n_u + 1):
-        grid[k] = t_end * k / n_u
-    for k in range(decades * n_d + 1):
-        grid[n_u + 1 + k] = t_end * 10.0 ** (k / n_d - decades)
-    return np.sort(grid)
+    # the uniform part by the recurrence exp(p (t + dt)) = exp(p t) exp(p dt), the log part directly
+    t_u, y_u = np.arange(n_u + 1) * (t_end / n_u), np.full(n_u + 1, final)
+    for i in range(p.size):
+        z, w = np.exp(p[i] * (t_end / n_u)), c[i]
+        for k in range(n_u + 1):
+            y_u[k] += w.real
+            w *= z
+    n_l = decades * n_d
+    t_l = t_end * 10.0 ** (np.arange(n_l) / n_d - decades)
+    t, y = np.empty(n_u + 1 + n_l), np.empty(n_u + 1 + n_l)
+    i = j = 0
+    for k in range(t.size):  # merge the two sorted parts
+        if j >= n_l or (i <= n_u and t_u[i] <= t_l[j]):
+            t[k], y[k] = t_u[i], y_u[i]
+            i += 1
+        else:
+            t[k], y[k] = t_l[j], _y(p, c, final, t_l[j])
+            j += 1
+    return t, y
 
 
 @njit(cache=True)
@@ -310,22 +323,13 @@ def _peak(args, grid, values):
 
 
 @njit(cache=True)
-def _sampled(t, args):
-    values = np.empty(t.size)
-    for k in range(t.size):
-        values[k] = _value(t[k], args)
-    return values
-
-
-@njit(cache=True)
 def _step_kernel(poles, coef, finals, out):
     """Per row: settling 2 %, settling 5 %, rise time, overshoot %, peak time, peak value (see docs/architecture)."""
     none = np.zeros(0, dtype=np.complex128)
     for r in range(poles.shape[0]):
         p, c, final = poles[r], coef[r], finals[r]
         mag, sign = abs(final), 1.0 if final > 0 else -1.0
-        t = _grid(p, c, mag, _ENVELOPE_TOL)
-        y = _sampled(t, (p, c, none, none, final, 1, 1.0, 0.0))
+        t, y = _response(p, c, final, mag, _ENVELOPE_TOL)
         for b, band in enumerate((0.02, 0.05)):
             args = (p, c, none, none, final, 0, sign, band * mag)
             last = -1
@@ -356,8 +360,8 @@ def _step_kernel(poles, coef, finals, out):
         args = (p, c, none, none, final, 1, sign, 0.0)
         t_peak, y_peak = _peak(args, t, sign * y)
         if y_peak - mag < _ENVELOPE_TOL * mag:  # a small overshoot may come after the grid's end
-            t_long = _grid(p, c, mag, _PEAK_TAIL_TOL)
-            t_late, y_late = _peak(args, t_long, _sampled(t_long, args))
+            t_long, y_long = _response(p, c, final, mag, _PEAK_TAIL_TOL)
+            t_late, y_late = _peak(args, t_long, sign * y_long)
             if y_late > y_peak:
                 t_peak, y_peak = t_late, y_late
         overshoot = 100.0 * (y_peak - mag) / mag
@@ -374,9 +378,8 @@ def _abs_peak_kernel(poles, coef, finals, directs, out):
     for r in range(poles.shape[0]):
         p, c, final = poles[r], coef[r], finals[r]
         limit = max(abs(final), abs(directs[r]))
-        t = _grid(p, c, max(limit, np.sum(np.abs(c))), _ENVELOPE_TOL)
-        args = (p, c, none, none, final, 2, 1.0, 0.0)
-        out[r] = max(_peak(args, t, _sampled(t, args))[1], limit)
+        t, y = _response(p, c, final, max(limit, np.sum(np.abs(c))), _ENVELOPE_TOL)
+        out[r] = max(_peak((p, c, none, none, final, 2, 1.0, 0.0), t, np.abs(y))[1], limit)
 
 
 def _exact_zpk(num, den, poles):
