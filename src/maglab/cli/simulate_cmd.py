@@ -7,9 +7,7 @@ from pathlib import Path
 
 from maglab.cli.common import add_json_flag, dumps, emit, write_text_atomic
 from maglab.errors import SimulationError
-from maglab.sim.output import parquet_bytes, png_bytes, series_csv_text
 from maglab.sim.scenario import bundled_scenario_names
-from maglab.sim.simulator import simulate
 
 
 def _write_bytes_atomic(path, data):
@@ -51,6 +49,9 @@ def _render(result):
 
 
 def _run(args):
+    from maglab.sim.output import parquet_bytes, png_bytes, series_csv_text  # loads numba: only when run
+    from maglab.sim.simulator import simulate
+
     result = simulate(args.scenario)
     for message in result.warnings:
         sys.stderr.write(f"maglab: warning: {message}\n")
