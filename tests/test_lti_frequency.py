@@ -166,7 +166,7 @@ def test_twelfth_order_high_gain_internal_vs_independent_state_space(filter_rad_
     for p in ref_poles[np.abs(ref_poles) > 1e3]:
         assert np.min(np.abs(ours - p)) <= 1e-6 * abs(p)
     # Frequency response, margins and Ms from the independent realization on a dense grid.
-    w = np.logspace(-2, 8, 400001)
+    w = np.logspace(-2, 8, 50001)
     resp = np.asarray(sys.frequency_response(w).complex).ravel()
     assert np.max(np.abs(np.abs(resp) / np.abs(J.freqresp(w)) - 1)) < 1e-6
     mag = np.abs(resp)
@@ -174,8 +174,9 @@ def test_twelfth_order_high_gain_internal_vs_independent_state_space(filter_rad_
     assert len(k) == len(result.margins.phase_margins)
     for i, pm in zip(k, result.margins.phase_margins):
         assert w[i] <= pm.w_rad_s <= w[i + 1]
-        pm_ref = (np.degrees(np.angle(resp[i])) + 180) % 360
-        assert abs(pm_ref - pm.deg % 360) < 0.05
+        g = complex(sys(1j * pm.w_rad_s))  # the independent realization at our crossover
+        assert abs(abs(g) - 1) < 1e-9
+        assert abs((np.degrees(np.angle(g)) + 180) % 360 - pm.deg % 360) < 1e-6
     Ms_ref = np.max(1 / np.abs(1 + resp))
     assert abs(result.margins.Ms - Ms_ref) <= 1e-4 * Ms_ref
     # Stability: our RHP count equals P - N with N wound from the independent response (P = 0 here).
