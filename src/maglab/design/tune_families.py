@@ -59,7 +59,7 @@ def _check_matrix(params, names, owner):
     bad = np.argwhere(~np.isfinite(array))
     if bad.size:
         row, col = bad[0]
-        raise DesignError(f"Row {row} of the {owner} parameters has {names[col]} = {array[row, col]!r}; "
+        raise DesignError(f"Row {row} of the {owner} parameters has {names[col]} = {float(array[row, col])!r}; "
                           f"it must be a finite number.")
     return array
 
@@ -68,7 +68,7 @@ def _require(array, mask, names, col, owner, requirement):
     bad = np.flatnonzero(~mask)
     if bad.size:
         row = bad[0]
-        raise DesignError(f"Row {row} of the {owner} parameters has {names[col]} = {array[row, col]!r}; "
+        raise DesignError(f"Row {row} of the {owner} parameters has {names[col]} = {float(array[row, col])!r}; "
                           f"it must be {requirement}.")
 
 
