@@ -13,6 +13,7 @@ closest candidates (smallest total violation). :meth:`TuneResult.require_feasibl
 :class:`InfeasibleSpecError` (a :class:`maglab.errors.DesignError`).
 """
 
+import itertools
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -270,44 +271,61 @@ def grid_search(family, axes, constraints, objective="settling_time_2pct_s", kee
 
 def differential_evolution_search(family, bounds, constraints, objective="settling_time_2pct_s", seed=0,
                                   integer=(), maxiter=60, popsize=20, keep=20, progress=None):
-    """SciPy differential evolution over ``bounds`` (dict name -> (low, high)); ``integer`` names integer parameters.
+    """SciPy differential evolution over ``bounds`` (dict name -> (low, high)).
 
-    Seeded and vectorized (each generation is one batch). Infeasible candidates get a penalty growing with their
-    violation, so the search is drawn to the feasible set; ``progress(generation, maxiter)`` per generation.
+    Parameters named in ``integer`` are enumerated (every integer in their bounds, at most 64 combinations) and
+    one differential evolution runs over the other parameters for each combination (seed ``seed + i``): this
+    explores each structure (e.g. each filter order k) fully instead of letting one dominate early. Seeded and
+    vectorized (each generation is one batch). Infeasible candidates get a penalty growing with their violation,
+    so the search is drawn to the feasible set; ``progress(generation, total)`` after each generation.
     """
     _check_objective(objective)
     names = family.parameter_names
     if set(bounds) != set(names):
         raise DesignError(f"The bounds of {family.name} need exactly the parameters {', '.join(names)}. "
                           f"Got {', '.join(bounds) or 'none'} instead.")
-    box = []
+    box = {}
     for n in names:
         low, high = (check_real(v, f"{n} bound", "differential_evolution_search", DesignError) for v in bounds[n])
         if not low <= high:
             raise DesignError(f"The bounds of '{n}' must satisfy low <= high. Got ({low:g}, {high:g}) instead.")
-        box.append((low, high))
+        box[n] = (low, high)
     seed = check_int(seed, "seed", "differential_evolution_search", DesignError, minimum=0)
+    fixed = [n for n in names if n in integer]
+    free = [n for n in names if n not in integer]
+    values = [np.arange(math.ceil(box[n][0]), math.floor(box[n][1]) + 1) for n in fixed]
+    combos = list(itertools.product(*values)) if fixed else [()]
+    if not combos or len(combos) > 64:
+        raise DesignError(f"The integer parameters {', '.join(fixed)} of {family.name} must span 1 to 64 "
+                          f"combinations within their bounds. Got {len(combos)} instead.")
     collector = _Collector(family, constraints, objective, keep)
-    integrality = np.array([n in integer for n in names])
-
-    def cost(x):
-        params = np.atleast_2d(np.asarray(x, dtype=float).T)
-        params[:, integrality] = np.round(params[:, integrality])
-        return collector.add(params, next(iter_evaluate(family, params, len(params)))[1])
-
-    generation = [0]
+    col = {n: i for i, n in enumerate(names)}
+    generation, total = [0], maxiter * len(combos)
 
     def callback(*_args, **_kwargs):
         generation[0] += 1
         if progress is not None:
-            progress(generation[0], maxiter)
+            progress(min(generation[0], total), total)
 
-    scipy.optimize.differential_evolution(cost, box, rng=np.random.default_rng(seed), maxiter=maxiter,
-                                          popsize=popsize, tol=0.0, polish=False, vectorized=True,
-                                          updating="deferred", integrality=integrality if integrality.any() else None,
-                                          callback=callback, init="sobol")
-    return collector.result("search", seed=seed,
-                            notes=(f"differential evolution, {maxiter} generations of {popsize} x {len(names)}",))
+    for index, combo in enumerate(combos):
+        def cost(x, combo=combo):
+            x = np.atleast_2d(np.asarray(x, dtype=float).T)
+            params = np.empty((x.shape[0], len(names)))
+            for k, n in enumerate(free):
+                params[:, col[n]] = x[:, k]
+            for n, v in zip(fixed, combo):
+                params[:, col[n]] = v
+            return collector.add(params, next(iter_evaluate(family, params, len(params)))[1])
+
+        if not free:
+            cost(np.zeros((0, 1)))
+            continue
+        scipy.optimize.differential_evolution(cost, [box[n] for n in free], rng=np.random.default_rng(seed + index),
+                                              maxiter=maxiter, popsize=popsize, tol=0.0, polish=False,
+                                              vectorized=True, updating="deferred", callback=callback, init="sobol")
+    return collector.result("search", seed=seed, notes=(
+        f"differential evolution over {', '.join(free) or 'nothing'}: {maxiter} generations of {popsize} x "
+        f"{len(free)}, for each of {len(combos)} combination(s) of {', '.join(fixed) or 'no integer parameter'}",))
 
 
 def thesis_program2(plant, cmax_max, ks, w2_rad_per_s, k, overshoot_max_pct=None, a1=THESIS_A1, **options):
