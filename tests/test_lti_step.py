@@ -133,3 +133,12 @@ def test_improper_and_bad_coefficients():
         step_metrics(control.tf([1], [1, 0.5], 0.01))
     with pytest.raises(AnalysisError, match="transfer function"):
         step_metrics("1/(s+1)")
+
+
+@pytest.mark.parametrize("zeta", [0.002, 0.01])
+def test_lightly_damped_settling(zeta):
+    """Hundreds of periods before settling: every period is still resolved (no missed excursion)."""
+    wn = 50.0
+    m = step_metrics(control.tf([wn**2], [1.0, 2 * zeta * wn, wn**2]))
+    y = _second_order_response(zeta, wn)
+    assert math.isclose(m.settling_time_s, _last_exit(y, 0.02, (math.log(50) + 5) / (zeta * wn)), rel_tol=1e-8)

@@ -20,7 +20,7 @@ from maglab.validate import check_real
 # The neglected tail of every mode beyond the horizon stays below this fraction of the settling band.
 TAIL_FRACTION = 1e-4
 POINTS_PER_TIME_CONSTANT = 40
-MAX_POINTS_PER_MODE = 20000
+MAX_POINTS_PER_MODE = 200000
 MAX_EIGENVECTOR_CONDITION = 1e6
 
 
