@@ -42,6 +42,16 @@ def test_integrator_loop_closed_forms():
     w = np.logspace(-3, 3, 200001)
     S = np.abs(1 / (1 + 1 / (1j * w * (1j * w + 1))))
     assert math.isclose(f.Ms, S.max(), rel_tol=1e-6)
+    # Table 1.1 points: |T| = 1 at w_A = 1 where Re J = -1/2; |T| = 1/2 at w^2 = (1 + sqrt 13)/2;
+    # at w_LS, |S| = |J| and so |T| = |S|^2.
+    points = f.table_1_1_rad_s
+    J = parse_zpk("1/(s*(s+1))")
+    assert points["w_A"] == pytest.approx((1.0,), rel=1e-12)
+    assert J.freqresp(np.array(points["w_A"]))[0].real == pytest.approx(-0.5, rel=1e-12)
+    assert points["w_C_plus"] == pytest.approx((math.sqrt((1 + math.sqrt(13)) / 2),), rel=1e-12)
+    j = J.freqresp(np.array(points["w_LS"]))[0]
+    assert abs(j / (1 + j)) == pytest.approx(abs(1 / (1 + j)) ** 2, rel=1e-10)
+    assert points["w_B"] == pytest.approx((f.w_B_rad_s,)) and points["w_C"] == pytest.approx((f.w_c_rad_s,))
 
 
 def test_conditionally_stable_loop_reports_every_margin():

@@ -64,9 +64,11 @@ class FrequencyMetrics:
     w_B_rad_s: float | None
     w_BS_rad_s: float | None
     w_BT_rad_s: float | None
+    table_1_1_rad_s: dict
 
     def to_dict(self):
         out = asdict(self)
+        out["table_1_1_rad_s"] = {k: list(v) for k, v in self.table_1_1_rad_s.items()}
         out["gain_margins"] = [m.to_dict() for m in self.gain_margins]
         out["phase_margins"] = [m.to_dict() for m in self.phase_margins]
         return out
@@ -170,6 +172,7 @@ def frequency_metrics(J):
     w_b = _level_crossings(mag_s, w, 1.0)
     w_bs = _level_crossings(mag_s, w, INV_SQRT2)
     w_bt = _level_crossings(mag_t, w, INV_SQRT2)
+    points = _table_1_1(J, w, mag_s, mag_t, w_s, w_t)
     gm = min(gms, key=lambda m: abs(m.db)) if gms else None
     pm = min(pms, key=lambda m: abs(m.deg)) if pms else None
     return FrequencyMetrics(
@@ -179,7 +182,24 @@ def frequency_metrics(J):
         delay_margin_s=_delay_margin_s(pms, stable),
         Ms=Ms, Ms_db=_db(Ms), Ms_w_rad_s=w_s, Mt=Mt, Mt_db=_db(Mt), Mt_w_rad_s=w_t,
         w_B_rad_s=w_b[0] if w_b else None, w_BS_rad_s=w_bs[0] if w_bs else None,
-        w_BT_rad_s=w_bt[-1] if w_bt else None)
+        w_BT_rad_s=w_bt[-1] if w_bt else None, table_1_1_rad_s=points)
+
+
+def _table_1_1(J, w, mag_s, mag_t, w_s, w_t):
+    """Every frequency of thesis Table 1.1 (all crossings, rad/s): w_t, w_BT (|T| = 1/sqrt2), w_C (|J| = 1),
+    w_C+ (|T| = 1/2), w_C- (|S| = 1/2), w_B (|S| = 1), w_LS (|S| = |J|), w_BS (|S| = 1/sqrt2), w_S, w_A (|T| = 1)."""
+    def mag_j(x):
+        return np.abs(J.freqresp(x))
+
+    def crossings(func, level):
+        return tuple(float(r) for r in _level_crossings(func, w, level))
+
+    return {
+        "w_t": (w_t,), "w_BT": crossings(mag_t, INV_SQRT2), "w_C": crossings(mag_j, 1.0),
+        "w_C_plus": crossings(mag_t, 0.5), "w_C_minus": crossings(mag_s, 0.5), "w_B": crossings(mag_s, 1.0),
+        "w_LS": tuple(float(r) for r in sign_change_roots(lambda x: np.log(mag_s(x) / mag_j(x)), w)),
+        "w_BS": crossings(mag_s, INV_SQRT2), "w_S": (w_s,), "w_A": crossings(mag_t, 1.0),
+    }
 
 
 def _peak(func, w, J, cl_poles, at_limit):
