@@ -4,8 +4,9 @@
 
 A grid search (thesis program 2, Table 4.1's family, Cmax < 60 dB) over ``--count`` candidates: the grid is built
 chunk by chunk and only the best candidates and the Pareto front are kept. Reports the tracemalloc peak of Python
-and NumPy allocations during the search, the process' maximum resident set size (``resource.getrusage``), the
-time and the throughput.
+and NumPy allocations during the search (numba's own allocations inside the kernels are not traced), the
+process' maximum resident set size (``resource.getrusage``) before and after the search, the time (slowed by
+tracemalloc) and the throughput.
 """
 
 import argparse
@@ -31,6 +32,8 @@ def grid_for(count):
 def run(count=1_000_000, chunk=1024):
     ks, w2, k = grid_for(count)
     plant = mcgill_plant()
+    thesis_program2(plant, 1000.0, ks[:32], w2[:32], k, chunk_size=chunk)  # warm-up: imports, compiled kernels
+    rss_before_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     tracemalloc.start()
     start = time.perf_counter()
     result = thesis_program2(plant, 1000.0, ks, w2, k, chunk_size=chunk)
@@ -39,7 +42,7 @@ def run(count=1_000_000, chunk=1024):
     tracemalloc.stop()
     rss_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {"candidates": result.evaluated, "chunk": chunk, "tracemalloc_peak_MiB": peak / 2**20,
-            "max_rss_MiB": rss_kib / 1024, "seconds": elapsed, "candidates_per_s": result.evaluated / elapsed,
+            "max_rss_MiB": rss_kib / 1024, "max_rss_before_MiB": rss_before_kib / 1024, "seconds": elapsed, "candidates_per_s": result.evaluated / elapsed,
             "best": result.best["parameters"], "best_ts_s": result.best["metrics"]["settling_time_2pct_s"]}
 
 
@@ -50,7 +53,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     r = run(args.count, args.chunk)
     print(f"memory: {r['candidates']:,} candidates in chunks of {r['chunk']}: tracemalloc peak "
-          f"{r['tracemalloc_peak_MiB']:.1f} MiB, max RSS {r['max_rss_MiB']:.1f} MiB, {r['seconds']:.1f} s "
+          f"{r['tracemalloc_peak_MiB']:.1f} MiB, max RSS {r['max_rss_MiB']:.1f} MiB (before the search, after a "
+          f"warm-up: {r['max_rss_before_MiB']:.1f} MiB), {r['seconds']:.1f} s "
           f"({r['candidates_per_s']:,.0f} candidates/s); best {r['best']} ts {1e3 * r['best_ts_s']:.2f} ms")
     return 0
 

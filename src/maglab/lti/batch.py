@@ -29,7 +29,7 @@ from maglab.lti.zpk import zpk
 _ENVELOPE_TOL = 1e-3          # the time grid ends where the modal envelope is below this fraction of |y_final|
 _PEAK_TAIL_TOL = 2e-6         # ... and, to find small late overshoots, this (maglab.lti.step's tail: 1e-4 of 2 %)
 _REPEATED_POLES_REL = 1e-6    # relative pole separation under which residues are not trusted
-_POINTS_PER_DECADE = 24
+_POINTS_PER_DECADE = 20
 _SAMPLES_PER_PERIOD = 20
 _OVERSHOOT_FLOOR_PCT = 1e-9  # overshoots at or below this count as 0 (as maglab.lti.step_metrics)
 
@@ -293,13 +293,13 @@ def _root(args, lo, hi):
 
 
 @njit(cache=True)
-def _golden(args, a, b):
-    """(x, value) of the maximum of ``_value(x, args)`` on [a, b] by golden-section search."""
+def _golden(args, a, b, tol):
+    """(x, value) of the maximum of ``_value(x, args)`` on [a, b] by golden-section search, to ``|b - a| <= tol``."""
     ratio = (np.sqrt(5.0) - 1.0) / 2.0
     x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
     f1, f2 = _value(x1, args), _value(x2, args)
     for _ in range(200):
-        if b - a <= 1e-13 * max(abs(a), abs(b)):
+        if b - a <= tol:
             break
         if f2 > f1:
             a, x1, f1 = x1, x2, f2
@@ -313,12 +313,12 @@ def _golden(args, a, b):
 
 
 @njit(cache=True)
-def _peak(args, grid, values):
+def _peak(args, grid, values, tol):
     """(x, value) of the largest sample of ``values`` on ``grid``, refined between the sample's neighbours."""
     at = np.argmax(values)
     if at == 0 or at == grid.size - 1:
         return grid[at], values[at]
-    x, v = _golden(args, grid[at - 1], grid[at + 1])
+    x, v = _golden(args, grid[at - 1], grid[at + 1], tol)
     return (x, v) if v > values[at] else (grid[at], values[at])
 
 
@@ -343,8 +343,8 @@ def _step_kernel(poles, coef, finals, out):
             lo, hi = (t[last], t[last + 1]) if last >= 0 else (0.0, 0.0)
             for k in range(max(last + 1, 1), t.size - 1):  # excursions out of the band between two samples
                 e0, e1, e2 = abs(y[k - 1] - final), abs(y[k] - final), abs(y[k + 1] - final)
-                if e1 >= e0 and e1 >= e2:
-                    x, v = _golden(args, t[k - 1], t[k + 1])
+                if e1 >= e0 and e1 >= e2 and e1 > 0.9 * band * mag:  # samples see >= 98.8 % of a peak
+                    x, v = _golden(args, t[k - 1], t[k + 1], 1e-10 * t[k + 1])
                     if v > 0:
                         lo, hi = x, t[k + 1]
             out[r, b] = _root(args, lo, hi) if hi > 0 else 0.0
@@ -358,10 +358,10 @@ def _step_kernel(poles, coef, finals, out):
                     break
         out[r, 2] = crossing[1] - crossing[0]
         args = (p, c, none, none, final, 1, sign, 0.0)
-        t_peak, y_peak = _peak(args, t, sign * y)
+        t_peak, y_peak = _peak(args, t, sign * y, 1e-10 * t[-1])
         if y_peak - mag < _ENVELOPE_TOL * mag:  # a small overshoot may come after the grid's end
             t_long, y_long = _response(p, c, final, mag, _PEAK_TAIL_TOL)
-            t_late, y_late = _peak(args, t_long, sign * y_long)
+            t_late, y_late = _peak(args, t_long, sign * y_long, 1e-10 * t_long[-1])
             if y_late > y_peak:
                 t_peak, y_peak = t_late, y_late
         overshoot = 100.0 * (y_peak - mag) / mag
@@ -379,7 +379,7 @@ def _abs_peak_kernel(poles, coef, finals, directs, out):
         p, c, final = poles[r], coef[r], finals[r]
         limit = max(abs(final), abs(directs[r]))
         t, y = _response(p, c, final, max(limit, np.sum(np.abs(c))), _ENVELOPE_TOL)
-        out[r] = max(_peak((p, c, none, none, final, 2, 1.0, 0.0), t, np.abs(y))[1], limit)
+        out[r] = max(_peak((p, c, none, none, final, 2, 1.0, 0.0), t, np.abs(y), 1e-10 * t[-1])[1], limit)
 
 
 def _exact_zpk(num, den, poles):
@@ -460,11 +460,16 @@ def _horner(coef, s):
 
 
 @njit(cache=True)
-def _loop_controller(x, num, den, pn, pd, loop_given):
-    """(J, C) at w = exp(x): num/den is J when ``loop_given`` (then C = J/P), else C (then J = C P)."""
-    s = 1j * np.exp(x)
+def _loop_controller_at(s, num, den, pn, pd, loop_given):
+    """(J, C) at s: num/den is J when ``loop_given`` (then C = J/P), else C (then J = C P)."""
     given, plant = _horner(num, s) / _horner(den, s), _horner(pn, s) / _horner(pd, s)
     return (given, given / plant) if loop_given else (given * plant, given)
+
+
+@njit(cache=True)
+def _loop_controller(x, num, den, pn, pd, loop_given):
+    """(J, C) at w = exp(x)."""
+    return _loop_controller_at(1j * np.exp(x), num, den, pn, pd, loop_given)
 
 
 @njit(cache=True)
@@ -476,9 +481,11 @@ def _frequency_kernel(num, den, pn, pd, loop_given, log_lo, log_hi, out):
         n = int(np.ceil(_POINTS_PER_DECADE * (log_hi[r] - log_lo[r]) / np.log(10.0))) + 1
         x = np.linspace(log_lo[r], log_hi[r], n)
         vals, real = np.empty((5, n)), np.empty(n)
-        for k in range(n):
-            j, c = _loop_controller(x[k], num[r], den[r], pn, pd, loop_given)
-            vals[0, k], vals[1, k], vals[2, k] = np.log(abs(j)), j.imag / abs(j), 1.0 / abs(1.0 + j)
+        w, ratio = np.exp(log_lo[r]), np.exp(x[1] - x[0])
+        for k in range(n):  # vals: |J| - 1, Im J, |S|, |T|, |C|
+            j, c = _loop_controller_at(1j * w, num[r], den[r], pn, pd, loop_given)
+            w *= ratio
+            vals[0, k], vals[1, k], vals[2, k] = abs(j) - 1.0, j.imag, 1.0 / abs(1.0 + j)
             vals[3, k], vals[4, k], real[k] = abs(j) * vals[2, k], abs(c), j.real
         pm, wc, lower, upper = np.nan, np.nan, -np.inf, np.inf
         for k in range(n - 1):
@@ -500,7 +507,7 @@ def _frequency_kernel(num, den, pn, pd, loop_given, log_lo, log_hi, out):
                         upper = min(upper, g)
         out[r, 0], out[r, 1], out[r, 2], out[r, 3] = pm, wc, lower, upper
         for kind in range(2, 5):
-            out[r, 2 + kind] = _peak((num[r], den[r], pn, pd, given_flag, 10 + kind, 0.0, 0.0), x, vals[kind])[1]
+            out[r, 2 + kind] = _peak((num[r], den[r], pn, pd, given_flag, 10 + kind, 0.0, 0.0), x, vals[kind], 1e-7)[1]
 
 
 def _s_mag(v):
