@@ -61,7 +61,7 @@ def test_report_numbers_equal_maglab_analyze(report_dir, capsys):
     for name, design in data["designs"].items():
         argv = ["analyze", "--rig", "mcgill-2015", "--z0", "0.006", f"--controller={design['controller']}", "--json"]
         if design["prefilter"] is not None:
-            continue   # analyze takes no prefilter; its loop metrics are checked through the twin test below
+            argv.insert(-1, f"--prefilter={design['prefilter']}")
         capsys.readouterr()
         assert main(argv) == 0, name
         analyzed = json.loads(capsys.readouterr().out)
@@ -70,7 +70,10 @@ def test_report_numbers_equal_maglab_analyze(report_dir, capsys):
         assert analyzed["step"]["settling_time_s"] == pytest.approx(mine["settling_time_s"], rel=1e-6)
         assert analyzed["step"]["overshoot_pct"] == pytest.approx(mine["overshoot_pct"], rel=1e-6, abs=1e-9)
         assert analyzed["margins"]["Ms_db"] == pytest.approx(mine["Ms_db"], rel=1e-6)
-        assert analyzed["controller"]["hinf_db"] == pytest.approx(mine["Cmax_db"], rel=1e-6)
+        if mine["Cmax_db"] is None:      # infinite (an integrator): null in JSON from both
+            assert analyzed["controller"]["hinf_db"] is None
+        else:
+            assert analyzed["controller"]["hinf_db"] == pytest.approx(mine["Cmax_db"], rel=1e-6)
 
 
 def test_report_numbers_equal_maglab_simulate(report_dir, capsys):
