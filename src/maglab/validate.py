@@ -13,18 +13,23 @@ def _fail(error, name, owner, requirement, value):
     raise error(f"The '{name}' parameter of {owner} must be {requirement}. Got {value!r} instead.")
 
 
+def _requirement(kind, minimum, maximum, strict_min=False, strict_max=False):
+    """Text such as "a finite float > 0 and <= 1" for the error message."""
+    parts = []
+    if minimum is not None:
+        parts.append(f"{'>' if strict_min else '>='} {minimum:g}")
+    if maximum is not None:
+        parts.append(f"{'<' if strict_max else '<='} {maximum:g}")
+    return kind + (" " + " and ".join(parts) if parts else "")
+
+
 def check_real(value, name, owner, error=MaglabError, *, minimum=None, maximum=None,
                strict_min=False, strict_max=False):
     """Return ``value`` as a finite float, or raise ``error`` naming ``name`` and ``owner``.
 
     ``minimum``/``maximum`` bound the value (inclusive unless ``strict_*``).
     """
-    parts = []
-    if minimum is not None:
-        parts.append(f"{'>' if strict_min else '>='} {minimum:g}")
-    if maximum is not None:
-        parts.append(f"{'<' if strict_max else '<='} {maximum:g}")
-    requirement = "a finite float" + (" " + " and ".join(parts) if parts else "")
+    requirement = _requirement("a finite float", minimum, maximum, strict_min, strict_max)
     if isinstance(value, bool) or not isinstance(value, Real):
         _fail(error, name, owner, requirement, value)
     value = float(value)
@@ -44,12 +49,7 @@ def check_positive(value, name, owner, error=MaglabError):
 
 def check_int(value, name, owner, error=MaglabError, *, minimum=None, maximum=None):
     """Return ``value`` as an int within [minimum, maximum], or raise ``error``."""
-    parts = []
-    if minimum is not None:
-        parts.append(f">= {minimum}")
-    if maximum is not None:
-        parts.append(f"<= {maximum}")
-    requirement = "an integer" + (" " + " and ".join(parts) if parts else "")
+    requirement = _requirement("an integer", minimum, maximum)
     if isinstance(value, bool) or not isinstance(value, int):
         _fail(error, name, owner, requirement, value)
     if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):

@@ -68,24 +68,10 @@ class ReluctanceLaw:
         return (self.k2_m + z) * np.sqrt(2.0 * force_N / self.k1_H_m)
 
 
-@dataclass(frozen=True)
-class ConstantInductanceLaw:
-    """Quanser/Humusoft style: constant coil inductance L, F = k i^2 / (z + z_offset)^2, no motional EMF."""
+class _ConstantCoil:
+    """A coil of constant inductance ``L_H`` (H): no dependence on the gap, so no motional EMF."""
 
-    L_H: float
-    k_N_m2_per_A2: float
-    z_offset_m: float
-    name = "constant_inductance"
     motional_emf = False
-
-    def force_N(self, i, z):
-        return self.k_N_m2_per_A2 * i**2 / (z + self.z_offset_m) ** 2
-
-    def dforce_di(self, i, z):
-        return 2.0 * self.k_N_m2_per_A2 * i / (z + self.z_offset_m) ** 2
-
-    def dforce_dz(self, i, z):
-        return -2.0 * self.k_N_m2_per_A2 * i**2 / (z + self.z_offset_m) ** 3
 
     def inductance_H(self, z):
         return self.L_H + 0.0 * z
@@ -95,6 +81,25 @@ class ConstantInductanceLaw:
 
     def d2inductance_dz2(self, z):
         return 0.0 * z
+
+
+@dataclass(frozen=True)
+class ConstantInductanceLaw(_ConstantCoil):
+    """Quanser/Humusoft style: constant coil inductance L, F = k i^2 / (z + z_offset)^2, no motional EMF."""
+
+    L_H: float
+    k_N_m2_per_A2: float
+    z_offset_m: float
+    name = "constant_inductance"
+
+    def force_N(self, i, z):
+        return self.k_N_m2_per_A2 * i**2 / (z + self.z_offset_m) ** 2
+
+    def dforce_di(self, i, z):
+        return 2.0 * self.k_N_m2_per_A2 * i / (z + self.z_offset_m) ** 2
+
+    def dforce_dz(self, i, z):
+        return -2.0 * self.k_N_m2_per_A2 * i**2 / (z + self.z_offset_m) ** 3
 
     def current_for_force(self, force_N, z):
         return (z + self.z_offset_m) * np.sqrt(force_N / self.k_N_m2_per_A2)
@@ -137,7 +142,7 @@ class ExponentialLaw:
 
 
 @dataclass(frozen=True)
-class FittedLaw:
+class FittedLaw(_ConstantCoil):
     """Thesis annex II fit: F = i^2 / (b0 + b1 z + b2 z^2 + b3 z^3); constant coil inductance L, no motional EMF.
 
     Units: b0 in A^2/N, b1 in A^2/(N m), b2 in A^2/(N m^2), b3 in A^2/(N m^3).
@@ -149,7 +154,6 @@ class FittedLaw:
     b2_A2_per_N_m2: float
     b3_A2_per_N_m3: float
     name = "fitted"
-    motional_emf = False
 
     def _denominator(self, z):
         return self.b0_A2_per_N + z * (self.b1_A2_per_N_m + z * (self.b2_A2_per_N_m2 + z * self.b3_A2_per_N_m3))
@@ -165,15 +169,6 @@ class FittedLaw:
 
     def dforce_dz(self, i, z):
         return -(i**2) * self._ddenominator(z) / self._denominator(z) ** 2
-
-    def inductance_H(self, z):
-        return self.L_H + 0.0 * z
-
-    def dinductance_dz(self, z):
-        return 0.0 * z
-
-    def d2inductance_dz2(self, z):
-        return 0.0 * z
 
     def current_for_force(self, force_N, z):
         return np.sqrt(force_N * self._denominator(z))
