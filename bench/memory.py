@@ -17,7 +17,7 @@ import tracemalloc
 
 import numpy as np
 
-from maglab.design.tune import matlab_range, thesis_program2
+from maglab.design.tune import thesis_program2
 from maglab.design.tune_families import mcgill_plant
 
 
@@ -42,7 +42,8 @@ def run(count=1_000_000, chunk=1024):
     tracemalloc.stop()
     rss_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {"candidates": result.evaluated, "chunk": chunk, "tracemalloc_peak_MiB": peak / 2**20,
-            "max_rss_MiB": rss_kib / 1024, "max_rss_before_MiB": rss_before_kib / 1024, "seconds": elapsed, "candidates_per_s": result.evaluated / elapsed,
+            "max_rss_MiB": rss_kib / 1024, "max_rss_before_MiB": rss_before_kib / 1024, "seconds": elapsed,
+            "candidates_per_s": result.evaluated / elapsed,
             "best": result.best["parameters"], "best_ts_s": result.best["metrics"]["settling_time_2pct_s"]}
 
 

@@ -1,17 +1,18 @@
-"""Batch evaluator: the metrics tuning uses, for N candidate designs at once, vectorized with NumPy.
+"""Batch evaluator: the metrics tuning uses, for N candidate designs at once (NumPy + numba kernels).
 
 A *design family* (see :class:`LoopBatch` and ``maglab.design.tune_families``) turns an ``(N, p)`` parameter array
 into batched polynomial coefficients of the loop ``J`` or of the controller ``C`` around a fixed plant ``P``.
 The metric definitions are those of docs/architecture.md ("Metric definitions"), shared with the single-design
-analysis:
+analysis (``tests/test_batch_vs_lti.py`` compares the numbers):
 
 - closed-loop poles: eigenvalues of batched companion matrices (coefficients scaled by a per-row frequency);
 - step responses of ``T = J/(1+J)`` and of the control signal ``u/r = C S`` in modal form
   ``y(t) = y_final + sum_i (r_i/lambda_i) exp(lambda_i t)``, sampled on a per-row time grid sized from the poles,
-  then every crossing (settling, rise) refined by bisection and every peak by golden-section search on that exact
-  expression; rows with nearly repeated poles (where residues lose precision) use the matrix exponential instead;
+  then every crossing (settling, rise) refined by the Illinois method and every peak (and every sampled near-
+  excursion out of a settling band) by golden-section search on that exact expression; rows with nearly repeated
+  poles (where residues lose precision) are handed one by one to ``maglab.lti.step``;
 - ``J(jw)``, ``C(jw)`` on a per-row log grid spanning the rows' corner frequencies, then gain/phase crossings
-  refined by bisection and the peaks of ``|S|``, ``|T|``, ``|C|`` by golden-section search (with the limits at
+  refined the same way and the peaks of ``|S|``, ``|T|``, ``|C|`` by golden-section search (with the limits at
   ``w = 0`` and ``w -> inf``); the ``w = 0`` point counts as a phase crossing when ``J(0) < 0``, as in MATLAB.
 
 Memory stays bounded: :func:`iter_evaluate` streams the candidates in chunks.
@@ -106,7 +107,8 @@ class BatchMetrics:
     @staticmethod
     def concatenate(parts):
         """Join several BatchMetrics in order."""
-        return BatchMetrics(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(BatchMetrics)})
+        return BatchMetrics(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
+                               for f in fields(BatchMetrics)})
 
 
 # ----------------------------------------------------------------------------------------------- polynomials
@@ -194,9 +196,10 @@ def _y(p, c, final, t):
 
 @njit(cache=True)
 def _response(p, c, final, scale, tol):
-    """(t, y): the step response on a time grid ending where the envelope sum |c_i| exp(Re p_i t) is below ``tol * scale``: a uniform grid with
-    ``_SAMPLES_PER_PERIOD`` samples per period of every long-lived significant mode, plus a log grid from 1/20 of
-    the fastest time constant resolving the short-lived ones (significant: above 0.2 % of ``scale``)."""
+    """(t, y): the step response on a time grid ending where the envelope sum |c_i| exp(Re p_i t) is below
+    ``tol * scale``: a uniform grid with ``_SAMPLES_PER_PERIOD`` samples per period of every long-lived
+    significant mode, plus a log grid from 1/20 of the fastest time constant resolving the short-lived ones
+    (significant: above 0.2 % of ``scale``)."""
     amp, sig = np.abs(c), p.real
     target, t_end = tol * scale, 0.0
     for _ in range(60):  # Newton on log(envelope/target): convex and decreasing, so it converges monotonically
