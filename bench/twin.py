@@ -65,7 +65,8 @@ def bench(name, runs, duration_s=None):
     simulated_s = setup.n_samples * setup.period_s
     return {
         "scenario": name, "period_s": setup.period_s, "simulated_s": simulated_s, "substeps": setup.n_substeps,
-        "kernel_s": kernel_s, "controlled_s": controlled_s, "simulate_s": simulate_s, "prepare_s": prepare_s, "reference_s": reference_s, "loose_s": loose_s,
+        "kernel_s": kernel_s, "controlled_s": controlled_s, "simulate_s": simulate_s, "prepare_s": prepare_s,
+        "reference_s": reference_s, "loose_s": loose_s,
         "closed_loop_gap_diff_m": float(np.abs(twin[:, K.R_Z] - reference[:, K.R_Z]).max()),
         "loose_gap_diff_m": float(np.abs(loose[:, K.R_Z] - reference[:, K.R_Z]).max()),
         "interval_gap_diff_m": float(np.abs(replayed[:, 0] - twin[1:, K.R_Z]).max()),
