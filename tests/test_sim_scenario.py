@@ -112,9 +112,10 @@ def test_cli_bad_scenario_is_one_line_exit_2(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_parquet_series_when_pyarrow_is_installed():
-    pq = pytest.importorskip("pyarrow.parquet")
+def test_parquet_series_equal_the_csv_series():
     import io
+
+    import pyarrow.parquet as pq
 
     from maglab.sim.output import parquet_bytes, series_csv_text
 

@@ -1,25 +1,11 @@
 """``maglab simulate SCENARIO [--json] [--out DIR]``: run a scenario on the nonlinear digital twin."""
 
-import os
 import sys
-import tempfile
 from pathlib import Path
 
-from maglab.cli.common import add_json_flag, dumps, emit, write_text_atomic
+from maglab.cli.common import add_json_flag, dumps, emit, write_bytes_atomic, write_text_atomic
 from maglab.errors import SimulationError
 from maglab.sim.scenario import bundled_scenario_names
-
-
-def _write_bytes_atomic(path, data):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _fmt(value, scale=1.0, unit="", digits=4):
@@ -58,14 +44,12 @@ def _run(args):
     data = result.to_dict()
     if args.out:
         out = Path(args.out)
-        contents = {"series.csv": series_csv_text(result).encode(), "trajectory.png": png_bytes(result)}
-        parquet = parquet_bytes(result)
-        if parquet is not None:
-            contents["series.parquet"] = parquet
+        contents = {"series.csv": series_csv_text(result).encode(), "series.parquet": parquet_bytes(result),
+                    "trajectory.png": png_bytes(result)}
         data["outputs"] = [str(out / name) for name in ("metrics.json", *contents)]
         try:
             for name, payload in contents.items():
-                _write_bytes_atomic(out / name, payload)
+                write_bytes_atomic(out / name, payload)
             write_text_atomic(out / "metrics.json", dumps(result.to_dict()) + "\n")
         except OSError as error:
             raise SimulationError(f"Cannot write the outputs into '{out}': {error.strerror or error}.") from None

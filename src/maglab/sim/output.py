@@ -1,9 +1,11 @@
 """Output contents of a :class:`~maglab.sim.simulator.SimulationResult`: series CSV text (names carry units),
-Parquet bytes when pyarrow is installed, a PNG figure. Writing files is the caller's (the CLI writes atomically)."""
+Parquet bytes, a PNG figure. Writing files is the caller's (the CLI writes atomically)."""
 
 import io
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from maglab.sim.simulator import series_array
 
@@ -17,12 +19,7 @@ def series_csv_text(result):
 
 
 def parquet_bytes(result):
-    """The series as Parquet file contents, or None when pyarrow is not installed."""
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:
-        return None
+    """The series as Parquet file contents."""
     buffer = io.BytesIO()
     pq.write_table(pa.table(dict(result.series)), buffer)
     return buffer.getvalue()
