@@ -20,7 +20,7 @@ from maglab.report import figures
 from maglab.report.reproduce import reproduction_rows
 from maglab.rig import bundled_data_path, load_rig
 from maglab.rig.summary import rig_summary
-from maglab.sim.scenario import load_scenario
+from maglab.sim.scenario import load_scenario, scenario_from_dict
 from maglab.sim.simulator import simulate
 
 # The report's design limits (stated in the report): Mudry's t_reg and zeta for the PD and PID pole placement;
@@ -143,20 +143,25 @@ def controller_expression(design):
     return to_expression(design.controller_zpk if design.controller_zpk is not None else design.controller)
 
 
-def _scenario_with(rig_name, z0_m, period_s, design, kind, duration_s):
-    """The twin scenario for one design: a 1 mm step (through the design's prefilter) or a force step."""
-    reference = {"kind": "step", "step_m": STEP_M, "time_s": 0.05}
-    disturbances = []
+def _scenario_with(rig, design, kind, duration_s):
+    """The twin scenario for one design on ``rig`` (at its z0 and sample period): a 1 mm step (through the design's
+    prefilter) or a force step; the rig's own sensor when it has a calibration, else an ideal laser."""
+    data = load_scenario("default").to_dict()
+    data["scenario"].update(name=kind, rig=rig.name, duration_s=duration_s,
+                            description=f"maglab report: {kind} on {rig.name}")
+    data["operating_point"]["z0_m"] = rig.z0_m
+    data["sampling"]["period_s"] = rig.sample_period_s
+    data["controller"] = {"expression": controller_expression(design), "method": "tustin", "anti_windup": True}
+    data["reference"] = {"kind": "step", "step_m": STEP_M, "time_s": 0.05}
     if design.prefilter is not None:
-        reference["prefilter"] = to_expression(design.prefilter)
+        data["reference"]["prefilter"] = to_expression(design.prefilter)
+    if rig.sensor is None:
+        data["sensor"] = {"kind": "laser"}
     if kind == "disturbance":
-        reference = {"kind": "constant"}
-        disturbances = [{"kind": "force_step", "time_s": 0.05, "force_N": DISTURBANCE_FORCE_N, "duration_s": 10.0}]
-    base = load_scenario("default")
-    return base.replace(scenario={"name": f"{kind}", "rig": rig_name, "duration_s": duration_s},
-                        operating_point={"z0_m": z0_m}, sampling={"period_s": period_s},
-                        controller={"expression": controller_expression(design)}, reference=reference,
-                        disturbances=disturbances)
+        data["reference"] = {"kind": "constant"}
+        data["disturbances"] = [{"kind": "force_step", "time_s": 0.05, "force_N": DISTURBANCE_FORCE_N,
+                                 "duration_s": 10.0}]
+    return scenario_from_dict(data, source=f"maglab report ({rig.name})")
 
 
 def _twin_duration_s(sampled_settling_s):
@@ -172,7 +177,7 @@ def _twin(rig, designs, sampled, progress):
         duration = _twin_duration_s(sampled[name]["settling_time_s"])
         for kind in ("step", "disturbance"):
             progress(f"twin: {name}, {'1 mm step' if kind == 'step' else 'force step'} ({duration:.1f} s)")
-            scenario = _scenario_with(rig.name, rig.z0_m, rig.sample_period_s, design, kind, duration)
+            scenario = _scenario_with(rig, design, kind, duration)
             result = simulate(scenario)
             runs.setdefault(name, {})[kind] = result
             scenarios.setdefault(name, {})[kind] = scenario.to_dict()

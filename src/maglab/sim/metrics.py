@@ -75,20 +75,14 @@ def _contacts(t, contact):
     return False, ("support" if contact[k] > 0 else "magnet"), float(t[k]), lift_off
 
 
-def compute_metrics(record, period_s, voltage_driver=True):
-    """:class:`SimulationMetrics` from a run's record (see :mod:`maglab.sim.kernel` R_* columns)."""
+def compute_metrics(record, period_s, voltage_driver=True, step_time_s=0.0, step_m=0.0):
+    """:class:`SimulationMetrics` from a run's record (see :mod:`maglab.sim.kernel` R_* columns).
+
+    ``step_time_s`` and ``step_m``: the last change of the reference *command* (before any prefilter), from the
+    scenario; settling and overshoot are measured from it, relative to ``|step_m|``.
+    """
     t, r, z = record[:, K.R_T], record[:, K.R_REF], record[:, K.R_Z]
-    changes = np.flatnonzero(np.abs(np.diff(r)) > 0.0)
-    # A prefiltered reference changes at every sample: the step starts where the change began.
-    if changes.size:
-        first_of_last_run = changes[-1]
-        while first_of_last_run > 0 and first_of_last_run - 1 in changes:
-            first_of_last_run -= 1
-        k_step = first_of_last_run + 1
-    else:
-        k_step = 0
-    t_step = float(t[k_step])
-    step = float(r[-1] - r[k_step - 1]) if k_step > 0 else 0.0
+    t_step, step = float(step_time_s), float(step_m)
     n_final = max(1, int(round(FINAL_WINDOW * t.size)))
     final = float(np.mean(z[-n_final:]))
     after = t >= t_step - 1e-12

@@ -53,6 +53,8 @@ class TwinSetup:
     n_substeps: int
     tolerance_m: float  # step-doubling tolerance on the gap per sample interval; 0 = fixed substeps
     x0: np.ndarray
+    step_time_s: float  # the last change of the reference command (before any prefilter)
+    step_m: float
     compiled: bool
     warnings: tuple
     spectral_radius: float
@@ -122,6 +124,18 @@ def _sensor(scenario, rig):
                                 f"({rig.z_max_m + ball:g} m). Got {distance!r} instead.")
     return dict(kind=kind, unit=unit, curve=curve, bandwidth_Hz=bandwidth, adc=(low, high, bits), noise_rms=noise,
                 coaxial=coaxial, distance_m=distance, ball_m=ball, delay=table.get("delay_samples", 0))
+
+
+def command_step(scenario, z0):
+    """(time s, size m) of the last change of the reference command: the step, or the staircase's last level."""
+    table = scenario.reference
+    kind = table.get("kind", "step")
+    if kind == "step":
+        return float(table.get("time_s", 0.0)), float(table.get("step_m", 0.0))
+    if kind == "staircase":
+        levels = [z0, *table["levels_m"]]
+        return float(table["times_s"][-1]), float(levels[-1] - levels[-2])
+    return 0.0, 0.0
 
 
 def _reference(scenario, z0, n, period_s, rig):
@@ -263,6 +277,7 @@ def prepare(scenario, controller=None):
                             f"({period_s:g} s). Got {scenario.duration_s!r} instead.")
     sensor = _sensor(scenario, rig)
     reference = _reference(scenario, z0, n, period_s, rig)
+    step_time_s, step_m = command_step(scenario, z0)
     force, mass, ripple = _disturbances(scenario, rig, n, period_s)
     controller, deq, messages = _controller(scenario, rig, z0, period_s, controller)
     spectral_radius = check_discrete_loop(rig, z0, deq, sensor["bandwidth_Hz"], sensor["delay"])
@@ -305,6 +320,6 @@ def prepare(scenario, controller=None):
                      difference_equation=deq, period_s=period_s, reference_m=reference, force_N=force, mass_kg=mass,
                      noise=noise, params=params, digital=digital, curve=sensor["curve"], sensor_kind=sensor["kind"],
                      sensor_unit=sensor["unit"], delay_samples=sensor["delay"], n_substeps=n_sub,
-                     tolerance_m=scenario.integration.get("tolerance_m", 0.0), x0=x0,
+                     tolerance_m=scenario.integration.get("tolerance_m", 0.0), x0=x0, step_time_s=step_time_s, step_m=step_m,
                      compiled=rig.magnet.name in COMPILED_LAWS, warnings=tuple(messages),
                      spectral_radius=spectral_radius)

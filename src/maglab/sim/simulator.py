@@ -73,7 +73,7 @@ def result_from_record(setup, record):
         duration_s=float(record[-1, K.R_T]), n_substeps=setup.n_substeps, compiled=setup.compiled,
         operating_point=setup.operating_point.to_dict(), difference_equation=setup.difference_equation.to_dict(),
         spectral_radius=setup.spectral_radius, warnings=setup.warnings,
-        metrics=compute_metrics(record, setup.period_s, voltage), series=series)
+        metrics=compute_metrics(record, setup.period_s, voltage, setup.step_time_s, setup.step_m), series=series)
 
 
 def simulate(scenario, controller=None):
