@@ -6,7 +6,6 @@ relative; the other metrics are held to the same or tighter bounds.
 
 import math
 
-import control
 import numpy as np
 import pytest
 
@@ -48,17 +47,6 @@ TOLERANCES = {  # name: (relative, absolute)
 }
 
 
-def dense_last_exit(family, row, band, t_from, t_to):
-    """Last time |y - y_final| > band |y_final| in [t_from, t_to], from a dense simulation (10^6 steps of the
-    exact discretization): the arbiter when the batch and maglab.lti disagree on a settling time."""
-    T = control.ss(control.feedback(family.loop(row), 1))
-    t = np.linspace(0.0, t_to, 10**6 + 1)
-    y = control.forced_response(T, T=t, U=np.ones_like(t)).outputs
-    final = control.dcgain(T)
-    out = np.flatnonzero((np.abs(y - final) > band * abs(final)) & (t >= t_from))
-    return t[out[-1]] if out.size else None, t[1]
-
-
 def compare(family, params):
     batch = evaluate(family, params, chunk_size=7)  # several chunks on purpose
     checked = 0
@@ -77,13 +65,6 @@ def compare(family, params):
                 assert value == expected, (name, row, value, expected)
                 continue
             rel, tol = TOLERANCES[name]
-            if name.startswith("settling_time") and value != pytest.approx(expected, rel=rel, abs=tol):
-                # maglab.lti samples its response: it can miss a short excursion out of the band. Then the batch
-                # value must be the dense simulation's last exit, and later than maglab.lti's.
-                band = 0.02 if "2pct" in name else 0.05
-                dense, step = dense_last_exit(family, row, band, 0.9 * min(value, expected), 1.05 * value)
-                assert value > expected and dense == pytest.approx(value, abs=2 * step), (name, row, value, expected)
-                continue
             assert value == pytest.approx(expected, rel=rel, abs=tol), (name, row, value, expected)
             checked += 1
     return batch, checked

@@ -142,3 +142,16 @@ def test_lightly_damped_settling(zeta):
     m = step_metrics(control.tf([wn**2], [1.0, 2 * zeta * wn, wn**2]))
     y = _second_order_response(zeta, wn)
     assert math.isclose(m.settling_time_s, _last_exit(y, 0.02, (math.log(50) + 5) / (zeta * wn)), rel_tol=1e-8)
+
+
+def test_double_closed_loop_pole_keeps_the_pole_count():
+    """J = 2/(s (s^2 + 4 s + 5)) closes to 2/((s+1)^2 (s+2)): the double pole must not become three poles."""
+    from maglab.lti import Loop, parse_zpk
+
+    T = Loop(loop=parse_zpk("2/(s*(s^2+4*s+5))"), plant=1).reference_to_output_zpk()
+    assert len(T.poles) == 3
+    np.testing.assert_allclose(np.sort(T.poles.real), [-2.0, -1.0, -1.0], atol=1e-6)
+    t = np.linspace(0.0, 12.0, 1_200_001)
+    y = 1.0 - np.exp(-2 * t) - 2 * t * np.exp(-t)   # the closed-form step response of 2/((s+1)^2 (s+2))
+    last_out = t[np.flatnonzero(np.abs(y - 1.0) > 0.02)[-1]]
+    assert step_metrics(T).settling_time_s == pytest.approx(last_out, abs=2e-5)

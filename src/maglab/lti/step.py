@@ -20,6 +20,7 @@ from maglab.validate import check_real
 # The neglected tail of every mode beyond the horizon stays below this fraction of the settling band.
 TAIL_FRACTION = 1e-4
 POINTS_PER_TIME_CONSTANT = 40
+NEAR_BAND = 0.2  # sampled local maxima of |y - y_final| within 20 % of the band are refined for hidden excursions
 MAX_POINTS_PER_MODE = 200000
 MAX_EIGENVECTOR_CONDITION = 1e6
 
@@ -246,6 +247,21 @@ def _refined_max(func, t, values):
     return best, at
 
 
+def _last_excursion(excess_at, t, excess, k_last, band_abs):
+    """(t_out, t_in) bracketing the last exit from the band: after the last sample outside it (index
+    ``k_last``, -1 if none), every local maximum of the sampled excess that comes near the band is refined
+    between its neighbours, so a short excursion between two samples is not missed. None if never outside."""
+    bracket = (t[k_last], t[k_last + 1]) if k_last >= 0 else None
+    j = np.arange(max(k_last + 1, 1), len(t) - 1)
+    peaks = j[(excess[j] >= excess[j - 1]) & (excess[j] >= excess[j + 1]) & (excess[j] > -NEAR_BAND * band_abs)]
+    for p in peaks[::-1]:
+        res = scipy.optimize.minimize_scalar(lambda x: -excess_at(x), bounds=(t[p - 1], t[p + 1]), method="bounded",
+                                             options={"xatol": 1e-14 * t[p + 1]})
+        if -res.fun > 0:
+            return float(res.x), float(t[p + 1])
+    return bracket
+
+
 def _metrics_from_samples(response, t, dev, final, band, horizon):
     sign = np.sign(final)
     mag = abs(final)
@@ -253,17 +269,19 @@ def _metrics_from_samples(response, t, dev, final, band, horizon):
     def dev_at(x):
         return float(response.deviation(np.array([x]))[0])
 
-    # Settling: last time |y - y_final| exceeds band |y_final|.
+    # Settling: last time |y - y_final| exceeds band |y_final|, including a short excursion between samples.
     excess = np.abs(dev) - band * mag
     above = np.nonzero(excess > 0)[0]
-    if len(above) == 0:
+    if len(above) and above[-1] == len(t) - 1:
+        raise AnalysisError("The step response did not settle within the computed horizon "
+                            f"({horizon:.6g} s); the closed loop is too close to instability.")
+    last_out = _last_excursion(lambda x: abs(dev_at(x)) - band * mag, t, excess, above[-1] if len(above) else -1,
+                               band * mag)
+    if last_out is None:
         settling = 0.0
     else:
-        k = above[-1]
-        if k == len(t) - 1:
-            raise AnalysisError("The step response did not settle within the computed horizon "
-                                f"({horizon:.6g} s); the closed loop is too close to instability.")
-        settling = _refine(lambda x: abs(dev_at(x)) - band * mag, t[k], t[k + 1])
+        start, end = last_out
+        settling = _refine(lambda x: abs(dev_at(x)) - band * mag, start, end)
 
     # Rise time: first crossing of 10 % to first crossing of 90 % of y_final.
     level = sign * (dev + final)  # y sign(y_final)

@@ -449,22 +449,27 @@ def _polish_roots(loop, roots, iterations=100):
 
 
 def _symmetrize(x):
-    """Make a root set that is conjugate-symmetric up to rounding exactly symmetric."""
+    """Make a root set that is conjugate-symmetric up to rounding exactly symmetric, keeping the count.
+
+    A complex root left without a partner (a multiple real root splits into a near-real pair plus a real root
+    at the sqrt(eps) level) is taken as real.
+    """
     x = np.asarray(x, dtype=complex)
     scale = np.maximum(np.abs(x), 1e-300)
     real_like = np.abs(x.imag) <= 1e-9 * scale
     out = list(x[real_like].real.astype(complex))
-    upper = x[(~real_like) & (x.imag > 0)]
+    upper = sorted(x[(~real_like) & (x.imag > 0)], key=lambda r: r.imag)
     lower = list(x[(~real_like) & (x.imag < 0)])
-    for u in upper:
-        k = int(np.argmin([abs(u.conjugate() - v) for v in lower])) if lower else None
-        if k is not None:
+    for u in upper[::-1]:   # the clearest pairs first
+        if lower:
+            k = int(np.argmin([abs(u.conjugate() - v) for v in lower]))
             v = lower.pop(k)
             u = 0.5 * (u + v.conjugate())
-        out.extend([u, u.conjugate()])
-    for v in lower:  # unmatched (should not happen): keep as a pair with its conjugate
-        out.extend([v.conjugate(), v])
-    return _conjugate_sorted(np.array(out[:len(x)], dtype=complex))
+            out.extend([u, u.conjugate()])
+        else:
+            out.append(complex(u.real))
+    out.extend(complex(v.real) for v in lower)
+    return _conjugate_sorted(np.array(out, dtype=complex))
 
 
 def closed_loop(loop):
