@@ -20,8 +20,9 @@ import warnings
 import control
 import numpy as np
 
-from maglab.design.tune_families import THESIS_A1, MethodBStaticErrorFamily, mcgill_plant
+from maglab.design.tune_families import THESIS_A1, MethodBStaticErrorFamily
 from maglab.lti.batch import evaluate
+from maglab.design.thesis import thesis_plant
 
 NAIVE_TIME_GRID_S = np.arange(0.0, 1.0 + 5e-5, 1e-4)
 NAIVE_FREQ_GRID_RAD_S = np.logspace(-1, 5, 2000)
@@ -97,7 +98,7 @@ def compare(batch, naive_rows):
 
 def run(runs=5, count=1000, naive_count=100, seed=0):
     """Timings and the comparison, as a dict."""
-    plant = mcgill_plant()
+    plant = thesis_plant(6)
     family = MethodBStaticErrorFamily(plant, a1=THESIS_A1)
     params = candidates(count, seed)
     evaluate(family, params[:50])  # warm-up (imports, caches)

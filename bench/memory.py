@@ -18,7 +18,7 @@ import tracemalloc
 import numpy as np
 
 from maglab.design.tune import thesis_program2
-from maglab.design.tune_families import mcgill_plant
+from maglab.design.thesis import thesis_plant
 
 
 def grid_for(count):
@@ -31,7 +31,7 @@ def grid_for(count):
 
 def run(count=1_000_000, chunk=1024):
     ks, w2, k = grid_for(count)
-    plant = mcgill_plant()
+    plant = thesis_plant(6)
     thesis_program2(plant, 1000.0, ks[:32], w2[:32], k, chunk_size=chunk)  # warm-up: imports, compiled kernels
     rss_before_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     tracemalloc.start()

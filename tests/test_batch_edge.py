@@ -6,13 +6,13 @@ import control
 import numpy as np
 import pytest
 
-from maglab.design.tune_families import (THESIS_A1, ControllerFamily, MethodBStaticErrorFamily, PIDFamily,
-                                         mcgill_plant)
+from maglab.design.tune_families import (THESIS_A1, ControllerFamily, MethodBStaticErrorFamily, PIDFamily)
 from maglab.errors import DesignError
 from maglab.lti import frequency_metrics, step_metrics, zpk
 from maglab.lti.batch import LoopBatch, evaluate, evaluate_batch, iter_evaluate
+from maglab.design.thesis import thesis_plant
 
-PLANT = mcgill_plant()
+PLANT = thesis_plant(6)
 
 
 def test_repeated_closed_loop_poles_match_the_single_design_analysis():

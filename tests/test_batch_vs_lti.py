@@ -9,12 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from maglab.design.tune_families import (THESIS_A1, MethodBStaticErrorFamily, MethodBZeroErrorFamily, PIDFamily,
-                                         mcgill_plant)
+from maglab.design.tune_families import (THESIS_A1, MethodBStaticErrorFamily, MethodBZeroErrorFamily, PIDFamily)
 from maglab.lti import Loop, analyze, step_metrics
 from maglab.lti.batch import evaluate
+from maglab.design.thesis import thesis_plant
 
-PLANT = mcgill_plant()
+PLANT = thesis_plant(6)
 
 
 def reference(family, row):

@@ -99,5 +99,7 @@ def test_usage_errors(capsys):
     with pytest.raises(SystemExit) as info:
         main(["analyze", "--plant", PLANT])
     assert info.value.code == 2
-    with pytest.raises(SystemExit):
-        main(["analyze", "--plant", PLANT, "--rig", "mcgill-2015", "--loop", LOOP])
+    capsys.readouterr()
+    assert main(["analyze", "--plant", PLANT, "--rig", "mcgill-2015", "--loop", LOOP]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--plant EXPR or --rig RIG, not both" in err

@@ -10,10 +10,11 @@ import pytest
 
 from maglab.design.tune import (Constraints, InfeasibleSpecError, differential_evolution_search, matlab_range,
                                 thesis_program2, thesis_program3)
-from maglab.design.tune_families import THESIS_A1, MethodBStaticErrorFamily, mcgill_plant
+from maglab.design.tune_families import THESIS_A1, MethodBStaticErrorFamily
 from maglab.lti import Loop, analyze
+from maglab.design.thesis import thesis_plant
 
-PLANT = mcgill_plant()
+PLANT = thesis_plant(6)
 FAMILY = MethodBStaticErrorFamily(PLANT, a1=THESIS_A1)
 
 

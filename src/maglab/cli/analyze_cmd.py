@@ -8,27 +8,16 @@ import math
 from pathlib import Path
 
 from maglab.cli.common import add_json_flag, emit, write_bytes_atomic
+from maglab.cli.plant_args import add_plant_arguments, plant_from_args
 from maglab.errors import AnalysisError
-from maglab.lti import Loop, analyze, parse_zpk, zpk
+from maglab.lti import Loop, analyze, parse_zpk
 from maglab.lti.plots import render_plots
 from maglab.validate import check_real
 
 
-def _plant(args):
-    if args.plant is not None:
-        return parse_zpk(args.plant)
-    if args.rig is None:
-        return None
-    from maglab.plant import linearize
-    from maglab.rig import load_rig
-
-    poles, zeros, gain = linearize(load_rig(args.rig), args.z0).zpk()
-    return zpk(zeros, poles, gain)
-
-
 def build_loop(args):
     """The Loop described by the command-line arguments."""
-    plant = _plant(args)
+    plant = plant_from_args(args, AnalysisError, required=False)
     extras = dict(prefilter=parse_zpk(args.prefilter) if args.prefilter else None,
                   feedforward=parse_zpk(args.feedforward) if args.feedforward else None)
     if args.controller is not None:
@@ -123,11 +112,7 @@ def register(subparsers):
     """Add ``maglab analyze``."""
     parser = subparsers.add_parser("analyze", help="analyse a feedback loop (stability, step, margins, norms)",
                                    description=__doc__.split("\n\n")[0])
-    plant = parser.add_mutually_exclusive_group()
-    plant.add_argument("--plant", metavar="EXPR", help="plant P(s), e.g. 'zpk([], [30.51, -31.34, -184.38], -7817.5)'")
-    plant.add_argument("--rig", metavar="RIG", help="linearize this rig (bundled name or TOML path) for P(s)")
-    parser.add_argument("--z0", type=float, default=None, metavar="M",
-                        help="operating gap in metres for --rig (default: the rig's z0)")
+    add_plant_arguments(parser)
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--controller", metavar="EXPR", help="controller C(s); the loop is J = C P")
     what.add_argument("--loop", metavar="EXPR", help="the loop J(s) directly (C = J/P when a plant is given)")

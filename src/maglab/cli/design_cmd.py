@@ -5,30 +5,11 @@ controllers use unity negative feedback on J = C P (the maglev's negative gain i
 """
 
 from maglab.cli.common import add_json_flag, emit
+from maglab.cli.plant_args import add_plant_arguments, plant_from_args
 from maglab.design import (bmethod, bmethod_stable, lead_design, lead_lag, mudry_pd, pd_filtered, pid,
                            pid_pole_placement)
 from maglab.errors import DesignError
 from maglab.lti import parse_lti
-from maglab.plant import linearize
-from maglab.rig import load_rig
-
-
-def add_plant_arguments(parser):
-    """``--plant EXPR`` or ``--rig RIG [--z0 M]``."""
-    parser.add_argument("--plant", metavar="EXPR", help="plant P(s), e.g. 'zpk([], [30.51, -31.34, -184.38], -7817.5)'")
-    parser.add_argument("--rig", metavar="RIG", help="bundled rig name or TOML path (linearized at --z0)")
-    parser.add_argument("--z0", type=float, metavar="M", help="operating gap in metres for --rig (default: rig's z0)")
-
-
-def plant_from_args(args):
-    """The plant TransferFunction named by ``--plant`` or ``--rig/--z0`` (DesignError if neither or both)."""
-    if args.plant and args.rig:
-        raise DesignError("Give the plant once: --plant EXPR or --rig RIG, not both.")
-    if args.plant:
-        return parse_lti(args.plant)
-    if args.rig:
-        return linearize(load_rig(args.rig), args.z0).tf
-    raise DesignError("This design needs a plant: give --plant EXPR or --rig RIG [--z0 M].")
 
 
 def _root(r):
@@ -90,12 +71,12 @@ def _pd(args):
     else:
         if args.omega_n is None:
             raise DesignError("The filtered PD needs --omega-n (rad/s) and a plant; Mudry's PD needs --mass-kg.")
-        design = pd_filtered(plant_from_args(args), args.zeta, args.omega_n, args.filter_ratio)
+        design = pd_filtered(plant_from_args(args, DesignError), args.zeta, args.omega_n, args.filter_ratio)
     emit(args, design.to_dict(), render_design)
 
 
 def _pid(args):
-    plant = plant_from_args(args)
+    plant = plant_from_args(args, DesignError)
     gains = [args.kp, args.ki, args.kd]
     if any(g is not None for g in gains):
         if any(g is None for g in gains) or args.filter_time_s is None:
@@ -118,13 +99,13 @@ def _lead(args):
     if args.controller is None or args.pm_increase is None:
         raise DesignError("Give --phi-max/--omega-max for a section, or --controller EXPR and --pm-increase DEG "
                           "with a plant for a lead at the crossover.")
-    design = lead_design(plant_from_args(args), parse_lti(args.controller), args.pm_increase,
+    design = lead_design(plant_from_args(args, DesignError), parse_lti(args.controller), args.pm_increase,
                          exact=not args.thesis_rule)
     emit(args, design.to_dict(), render_design)
 
 
 def _bmethod(args):
-    plant = plant_from_args(args)
+    plant = plant_from_args(args, DesignError)
     if args.stable:
         needed = [n for n in ("epsilon", "M", "omega1") if getattr(args, n) is None]
         if needed:

@@ -6,6 +6,8 @@ import sys
 from pathlib import Path
 
 from maglab.cli.common import add_json_flag, emit, write_text_atomic
+from maglab.cli.plant_args import add_plant_arguments, plant_from_args
+from maglab.design.thesis import thesis_controller, thesis_plant
 from maglab.discrete import METHODS
 from maglab.discrete.export import c_source, coefficients_json, difference_equations_text
 from maglab.discrete.summary import discretize_and_analyze
@@ -18,20 +20,12 @@ DESIGNS = ("thesis-4.84", "thesis-4.88")
 def _controller_and_plant(args):
     plant = None
     if args.design:
-        from maglab.design.thesis import thesis_controller, thesis_plant
-
         controller = thesis_controller(args.design.split("-", 1)[1])
         plant = thesis_plant(6)
     else:
         controller = parse_zpk(args.controller)
-    if args.plant:
-        plant = parse_zpk(args.plant)
-    elif args.rig:
-        from maglab.plant import linearize
-        from maglab.rig import load_rig
-
-        plant = linearize(load_rig(args.rig), args.z0).tf
-    return controller, plant
+    given = plant_from_args(args, DiscretizationError, required=False)
+    return controller, plant if given is None else given
 
 
 def _fmt(value, spec=".4g", unit=""):
@@ -112,9 +106,7 @@ def register(subparsers):
                         help="pack real poles two by two into biquads (default: one section per real pole)")
     parser.add_argument("--limits", type=float, nargs=2, metavar=("UMIN", "UMAX"),
                         help="limit the controller output u (applied on the last section)")
-    parser.add_argument("--plant", metavar="EXPR", help="plant P(s) for the sampled-loop analysis")
-    parser.add_argument("--rig", help="linearize this rig (bundled name or TOML) for the sampled-loop analysis")
-    parser.add_argument("--z0", type=float, metavar="METRES", help="operating gap for --rig (default: the rig's)")
+    add_plant_arguments(parser, "the sampled-loop analysis")
     parser.add_argument("--delay-samples", type=int, default=0, help="computation delay in samples (default 0)")
     parser.add_argument("--c-out", metavar="DIR", help="write NAME.h, NAME.c, NAME.json and NAME.txt to DIR")
     parser.add_argument("--name", default="maglab_controller", help="C identifier prefix (default maglab_controller)")

@@ -2,7 +2,8 @@
 chapter 5) and the feedforward F2 (6.75-6.76). ``--json`` prints the result dict."""
 
 from maglab.cli.common import add_json_flag, emit
-from maglab.cli.design_cmd import add_plant_arguments, plant_from_args, render_design
+from maglab.cli.design_cmd import render_design
+from maglab.cli.plant_args import add_plant_arguments, plant_from_args
 from maglab.design import (deductive_prefilter, feedforward_f2, geometric_staircase, lag_prefilter, lowpass_prefilter,
                            make_design, staircase)
 from maglab.errors import DesignError
@@ -12,7 +13,7 @@ from maglab.lti import parse_lti
 def _design(args):
     if args.controller is None:
         raise DesignError("A prefilter is designed for a loop: give --controller EXPR and the plant.")
-    plant = plant_from_args(args)
+    plant = plant_from_args(args, DesignError)
     return make_design("controller", plant, parse_lti(args.controller), {}, {})
 
 
@@ -43,7 +44,7 @@ def _run(args):
     else:
         if args.alpha is None or args.beta is None:
             raise DesignError("The feedforward F2 needs --alpha and --beta (rad/s).")
-        emit(args, feedforward_f2(plant_from_args(args), args.alpha, args.beta, args.filter).to_dict(),
+        emit(args, feedforward_f2(plant_from_args(args, DesignError), args.alpha, args.beta, args.filter).to_dict(),
              _render_feedforward)
 
 

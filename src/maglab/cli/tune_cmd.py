@@ -14,12 +14,13 @@ from pathlib import Path
 import numpy as np
 
 from maglab.cli.common import add_json_flag, dumps, emit, write_bytes_atomic, write_text_atomic
-from maglab.cli.design_cmd import add_plant_arguments, plant_from_args
+from maglab.cli.plant_args import add_plant_arguments, plant_from_args
 from maglab.design.tune import (Constraints, InfeasibleSpecError, differential_evolution_search, grid_search,
                                 matlab_range)
-from maglab.design.tune_families import MethodBStaticErrorFamily, MethodBZeroErrorFamily, PIDFamily, mcgill_plant
+from maglab.design.tune_families import MethodBStaticErrorFamily, MethodBZeroErrorFamily, PIDFamily
 from maglab.design.tune_report import candidates_csv, pareto_png
 from maglab.errors import DesignError
+from maglab.design.thesis import thesis_plant
 
 # family -> (grid defaults as start:step:stop or lists, search bounds, integer parameters)
 DEFAULTS = {
@@ -147,7 +148,7 @@ def _write_outputs(result, out_dir):
 
 
 def _run(args):
-    plant = plant_from_args(args) if (args.plant or args.rig) else mcgill_plant()
+    plant = plant_from_args(args, DesignError) if (args.plant or args.rig) else thesis_plant(6)
     family = _family(args, plant)
     grid_defaults, bound_defaults, integer = DEFAULTS[args.family]
     given = _parse_params(args.param, family.parameter_names)

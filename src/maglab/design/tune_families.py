@@ -20,16 +20,9 @@ from maglab.errors import DesignError
 from maglab.lti.batch import LoopBatch, poly_mul
 
 #: The McGill plant at z0 = 6 mm (thesis eq. 3.61), driver input (V) -> gap (m): gain and poles.
-MCGILL_PLANT_GAIN = -7817.5
-MCGILL_PLANT_POLES = (30.5122, -31.3407, -184.378)
 #: The thesis' rounded unstable pole used in its loops J (Table 4.1, programs 1-3).
 THESIS_A1 = 30.51
 _MAX_ORDER = 12
-
-
-def mcgill_plant():
-    """P(s) = -7817.5 / ((s - 30.5122)(s + 31.3407)(s + 184.378)) (thesis eq. 3.61) as a python-control TF."""
-    return control.tf([MCGILL_PLANT_GAIN], np.poly(MCGILL_PLANT_POLES))
 
 
 def _plant_coefficients(plant):

@@ -1,0 +1,28 @@
+"""The plant of a command: ``--plant EXPR`` or ``--rig RIG [--z0 M]`` (the rig's linearization), one way for all."""
+
+from maglab.errors import MaglabError
+from maglab.lti import parse_lti
+from maglab.plant import linearize
+from maglab.rig import load_rig
+
+
+def add_plant_arguments(parser, purpose="P(s)"):
+    """Add ``--plant EXPR``, ``--rig RIG`` and ``--z0 M`` to ``parser``; ``purpose`` says what the plant is for."""
+    parser.add_argument("--plant", metavar="EXPR",
+                        help=f"plant for {purpose}, e.g. 'zpk([], [30.51, -31.34, -184.38], -7817.5)'")
+    parser.add_argument("--rig", metavar="RIG", help=f"linearize this rig (bundled name or TOML path) for {purpose}")
+    parser.add_argument("--z0", type=float, metavar="M", help="operating gap in metres for --rig (default: the rig's)")
+
+
+def plant_from_args(args, error=MaglabError, required=True):
+    """The plant TransferFunction named by ``--plant`` or ``--rig/--z0``; None when neither is given and not
+    ``required``; ``error`` (a MaglabError subclass) when both, or neither and required."""
+    if args.plant and args.rig:
+        raise error("Give the plant once: --plant EXPR or --rig RIG, not both.")
+    if args.plant:
+        return parse_lti(args.plant)
+    if args.rig:
+        return linearize(load_rig(args.rig), args.z0).tf
+    if required:
+        raise error("This command needs a plant: give --plant EXPR or --rig RIG [--z0 M].")
+    return None
