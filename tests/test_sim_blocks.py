@@ -13,12 +13,14 @@ from maglab.errors import ScenarioError
 from maglab.plant import MaglevPlant
 from maglab.rig import load_rig
 from maglab.sim import kernel as K
-from maglab.sim.sensors import (THESIS_CAPACITIVE_INTERCEPTS_V, THESIS_CAPACITIVE_SLOPES_V_PER_M, CurveArrays,
-                                coaxial_centre_m, curve_gap_m, curve_output, quantize, sphere_centre_from_points,
-                                thesis_capacitive_calibration)
+from maglab.sim.sensors import (CurveArrays, coaxial_centre_m, curve_gap_m, curve_output, quantize,
+                                sphere_centre_from_points)
 from maglab.sim.setup import kernel_parameters
 
-CAL = thesis_capacitive_calibration()
+# Thesis eq. 2.1-2.3: V_c = slope * z + intercept (z in m), one line per zone.
+THESIS_CAPACITIVE_SLOPES_V_PER_M = (-44.7033, -62.9900, -11.6792)
+THESIS_CAPACITIVE_INTERCEPTS_V = (1.4529, 1.7006, 0.6964)
+CAL = load_rig("mcgill-2015").sensor
 CURVE = CurveArrays.from_calibration(CAL)
 ARGS = (CURVE.breakpoints_m, CURVE.slopes_V_per_m, CURVE.intercepts_V)
 

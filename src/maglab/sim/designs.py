@@ -12,6 +12,9 @@ printed thesis controllers, kept as printed, with maglab's sign):
 - ``pid``: PID pole placement zeta = 0.7, wn = PID_OMEGA_N_RAD_S, real pole at -wn, filter 10 wn.
 """
 
+from maglab.design import thesis
+from maglab.design.pd import pd_filtered
+from maglab.design.pid import pid_pole_placement
 from maglab.errors import ScenarioError
 from maglab.plant import linearize
 
@@ -26,10 +29,6 @@ def _plant(rig, z0_m):
 
 def design_controller(name, rig, z0_m):
     """The continuous controller (python-control TF) of design ``name`` for ``rig`` at ``z0_m``."""
-    from maglab.design import thesis
-    from maglab.design.pd import pd_filtered
-    from maglab.design.pid import pid_pole_placement
-
     if name in ("thesis-4.84", "thesis-4.88"):
         return thesis.thesis_controller(name.split("-")[1])
     if name == "method-b-j21":

@@ -10,34 +10,6 @@ import numpy as np
 from numba import njit
 
 from maglab.errors import ScenarioError
-from maglab.rig.sensor import SensorCalibration
-
-# Thesis eq. 2.1-2.3: V_c = slope * z + intercept (z in m), one line per zone.
-THESIS_CAPACITIVE_SLOPES_V_PER_M = (-44.7033, -62.9900, -11.6792)
-THESIS_CAPACITIVE_INTERCEPTS_V = (1.4529, 1.7006, 0.6964)
-THESIS_CAPACITIVE_BANDWIDTH_HZ = 100.0
-
-
-def continuous_breakpoints_m(slopes_V_per_m, intercepts_V):
-    """Breakpoints (m) of the continuous piecewise-linear curve whose successive zones are the given lines:
-    zone k meets zone k+1 where their lines intersect. Raises ScenarioError if they do not increase."""
-    breakpoints = []
-    for k in range(len(slopes_V_per_m) - 1):
-        ds = slopes_V_per_m[k] - slopes_V_per_m[k + 1]
-        if ds == 0.0:
-            raise ScenarioError(f"Sensor zones {k} and {k + 1} are parallel lines: no continuous breakpoint.")
-        breakpoints.append((intercepts_V[k + 1] - intercepts_V[k]) / ds)
-    if any(b2 <= b1 for b1, b2 in zip(breakpoints, breakpoints[1:])):
-        raise ScenarioError(f"Sensor zone intersections do not increase: {breakpoints!r} (m).")
-    return tuple(breakpoints)
-
-
-def thesis_capacitive_calibration():
-    """The McGill capacitive sensor of thesis eq. 2.1-2.3 as a continuous 3-zone curve (breakpoints where the
-    zone lines meet: about 13.55 mm and 19.57 mm), 100 Hz bandwidth."""
-    slopes, intercepts = THESIS_CAPACITIVE_SLOPES_V_PER_M, THESIS_CAPACITIVE_INTERCEPTS_V
-    return SensorCalibration("capacitive", continuous_breakpoints_m(slopes, intercepts), slopes, intercepts,
-                             THESIS_CAPACITIVE_BANDWIDTH_HZ)
 
 
 @dataclass(frozen=True)

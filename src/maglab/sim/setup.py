@@ -12,15 +12,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from maglab.errors import ScenarioError
+from maglab.discrete import DifferenceEquationRunner, SamplingRuleWarning, discretize
+from maglab.errors import RigError, ScenarioError
+from maglab.lti import parse_lti
 from maglab.plant import MaglevPlant
 from maglab.rig import load_rig
 from maglab.sim import kernel as K
 from maglab.sim.checks import check_discrete_loop
-from maglab.sim.sensors import CurveArrays, curve_output, thesis_capacitive_calibration
+from maglab.sim.designs import design_controller
+from maglab.sim.sensors import CurveArrays, curve_output
 from maglab.validate import check_choice
 
 OWNER = "Scenario"
+CAPACITIVE_SENSOR_RIG = "mcgill-2015"   # sensor.kind = "capacitive": the thesis' 3-zone curve (eq. 2.1-2.3)
 COMPILED_LAWS = ("reluctance", "constant_inductance")
 DEFAULT_VOLTAGE_ADC = (-5.0, 5.0, 16)
 DEFAULT_LASER_RANGE_M = (0.0, 0.065)
@@ -83,7 +87,7 @@ def _sensor(scenario, rig):
                                 f"[sensor] table; choose 'capacitive', 'laser' or 'coaxial_lasers'.")
         calibration = rig.sensor
     elif kind == "capacitive":
-        calibration = thesis_capacitive_calibration()
+        calibration = load_rig(CAPACITIVE_SENSOR_RIG).sensor
     else:
         calibration = None
     volts = calibration is not None
@@ -150,9 +154,6 @@ def _reference(scenario, z0, n, period_s, rig):
             deviation[t >= time - 1e-12] = level - z0
     reference = z0 + deviation
     if "prefilter" in table:
-        from maglab.discrete import DifferenceEquationRunner, discretize
-        from maglab.lti import parse_lti
-
         prefilter = parse_lti(table["prefilter"])
         runner = DifferenceEquationRunner(discretize(prefilter, period_s))
         reference = z0 + runner.run(deviation)
@@ -196,15 +197,9 @@ def _disturbances(scenario, rig, n, period_s):
 def _controller(scenario, rig, z0, period_s, controller=None):
     """(continuous controller, DifferenceEquation, sampling-rule warning messages)."""
     table = scenario.controller
-    from maglab.discrete import SamplingRuleWarning, discretize
-
     if controller is None and "expression" in table:
-        from maglab.lti import parse_lti
-
         controller = parse_lti(table["expression"])
     elif controller is None:
-        from maglab.sim.designs import design_controller
-
         controller = design_controller(table["design"], rig, z0)
     options = {}
     if "method" in table:
@@ -261,8 +256,6 @@ def prepare(scenario, controller=None):
 
     ``controller``: a continuous python-control TF that replaces the scenario's [controller] expression/design
     (the discretization options of the scenario still apply)."""
-    from maglab.errors import RigError
-
     try:
         rig = load_rig(scenario.rig)
     except RigError as error:
