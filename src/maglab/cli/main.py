@@ -4,17 +4,14 @@ import argparse
 import sys
 
 from maglab import __version__
-from maglab.cli import discretize_cmd, identify_cmd, linearize_cmd, report_cmd, reproduce_cmd, rig_cmd, simulate_cmd
-from maglab.cli import design_cmd, prefilter_cmd
-from maglab.cli import tune_cmd
-from maglab.cli import analyze_cmd
+from maglab.cli import (analyze_cmd, design_cmd, discretize_cmd, identify_cmd, linearize_cmd, prefilter_cmd,
+                        report_cmd, reproduce_cmd, rig_cmd, simulate_cmd, tune_cmd)
 from maglab.errors import MaglabError
 
 # Each module exposes register(subparsers); its parsers set a `handler(args) -> int | None` default.
-COMMAND_MODULES = [rig_cmd, linearize_cmd, identify_cmd, discretize_cmd, simulate_cmd, reproduce_cmd, report_cmd]
-COMMAND_MODULES += [design_cmd, prefilter_cmd]
-COMMAND_MODULES += [tune_cmd]
-COMMAND_MODULES += [analyze_cmd]
+# In the order of the data flow: the main job, the rig, identification, analysis, design, discretization, twin.
+COMMAND_MODULES = [report_cmd, reproduce_cmd, rig_cmd, linearize_cmd, identify_cmd, analyze_cmd, design_cmd,
+                   tune_cmd, prefilter_cmd, discretize_cmd, simulate_cmd]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -27,7 +24,8 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser():
     """The full ``maglab`` argument parser."""
-    parser = _Parser(prog="maglab", description=__doc__.split(":")[0])
+    parser = _Parser(prog="maglab", description="maglab: from a maglev rig's measurements to a running digital "
+                     "controller. Start with 'maglab report'; every command has --help and --json.")
     parser.add_argument("--version", action="version", version=f"maglab {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for module in COMMAND_MODULES:

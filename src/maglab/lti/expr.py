@@ -68,12 +68,26 @@ def _poly_of(z):
     return z.gain * (np.real(np.poly(z.zeros)) if len(z.zeros) else np.array([1.0]))
 
 
+def _linear_coefficients(z):
+    """(c1, c0) with z(s) = c1 s + c0, for a pole-free Zpk with at most one (real) zero."""
+    if len(z.zeros) == 0:
+        return 0.0, z.gain
+    return z.gain, -z.gain * z.zeros[0].real
+
+
 def _add(a, b):
     """a + b for Zpk values, over the least common denominator."""
     if a.gain == 0:
         return b
     if b.gain == 0:
         return a
+    if len(a.poles) == len(b.poles) == 0 and len(a.zeros) <= 1 and len(b.zeros) <= 1:
+        # The common "1 + s/w" and "s + a" factors: the root of c1 s + c0 directly, no polynomial machinery.
+        (a1, a0), (b1, b0) = _linear_coefficients(a), _linear_coefficients(b)
+        c1, c0 = a1 + b1, a0 + b0
+        if c1 != 0:
+            return Zpk(np.array([complex(-c0 / c1)]), np.array([], dtype=complex), float(c1))
+        return _const(c0)
     rest = list(b.poles)
     common = list(a.poles)
     only_b = []

@@ -14,7 +14,7 @@ import numpy as np
 
 from maglab.discrete import DifferenceEquationRunner, SamplingRuleWarning, discretize
 from maglab.errors import RigError, ScenarioError
-from maglab.lti import parse_lti
+from maglab.lti import parse_zpk
 from maglab.plant import MaglevPlant
 from maglab.rig import load_rig
 from maglab.sim import kernel as K
@@ -41,7 +41,7 @@ class TwinSetup:
     rig: object
     plant: object
     operating_point: object
-    controller: object  # continuous python-control TF
+    controller: object  # continuous controller (maglab.lti Zpk from an expression, or a python-control TF)
     difference_equation: object
     period_s: float
     reference_m: np.ndarray
@@ -154,7 +154,7 @@ def _reference(scenario, z0, n, period_s, rig):
             deviation[t >= time - 1e-12] = level - z0
     reference = z0 + deviation
     if "prefilter" in table:
-        prefilter = parse_lti(table["prefilter"])
+        prefilter = parse_zpk(table["prefilter"])
         runner = DifferenceEquationRunner(discretize(prefilter, period_s))
         reference = z0 + runner.run(deviation)
     bad = np.flatnonzero((reference <= 0.0) | (reference >= rig.z_max_m))
@@ -198,7 +198,7 @@ def _controller(scenario, rig, z0, period_s, controller=None):
     """(continuous controller, DifferenceEquation, sampling-rule warning messages)."""
     table = scenario.controller
     if controller is None and "expression" in table:
-        controller = parse_lti(table["expression"])
+        controller = parse_zpk(table["expression"])
     elif controller is None:
         controller = design_controller(table["design"], rig, z0)
     options = {}
