@@ -158,3 +158,23 @@ def test_printed_6_74_does_not_integrate_6_54():
 def test_plot_pulse_responses(tmp_path):
     path = plot_pulse_responses(tmp_path / "pulses.png", np.linspace(-0.02, 0.05, 400), [(1.0, 500.0, 300.0)])
     assert path.stat().st_size > 1000
+
+
+def test_step_signal_metrics_of_a_single_step_equal_step_metrics(j21_design):
+    """A one-level signal is a plain step: its sampled metrics equal maglab.lti.step_metrics to the sampling."""
+    from maglab.design.prefilter import StepSignal, closed_loop_of
+
+    T = closed_loop_of(j21_design)
+    exact = j21_design.analysis.step
+    sampled = StepSignal("step", (0.0,), (1.0,)).metrics(T, samples=200001)
+    spacing = sampled.settling_time_s / 1e5
+    assert sampled.settling_time_s == pytest.approx(exact.settling_time_s, abs=5 * spacing + 1e-4)
+    assert sampled.overshoot_pct == pytest.approx(exact.overshoot_pct, abs=0.05)
+
+
+def test_staircase_metrics_are_reported_for_a_loop(j21_design):
+    from maglab.design.prefilter import closed_loop_of
+
+    metrics = staircase(10, 0.02).metrics(closed_loop_of(j21_design))
+    assert metrics.settling_time_s is not None and metrics.settling_time_s > 0.18    # after the last step
+    assert 0.0 <= metrics.overshoot_pct < j21_design.analysis.step.overshoot_pct

@@ -6,6 +6,7 @@ from maglab.cli.design_cmd import render_design
 from maglab.cli.plant_args import add_plant_arguments, plant_from_args
 from maglab.design import (deductive_prefilter, feedforward_f2, geometric_staircase, lag_prefilter, lowpass_prefilter,
                            make_design, staircase)
+from maglab.design.prefilter import closed_loop_of
 from maglab.errors import DesignError
 from maglab.lti import parse_lti
 
@@ -19,7 +20,23 @@ def _design(args):
 
 def _render_signal(result):
     steps = ", ".join(f"{level:.6g} at {t * 1e3:.4g} ms" for t, level in zip(result["times_s"], result["levels"]))
-    return f"{result['name']} reference: {steps}"
+    lines = [f"{result['name']} reference: {steps}"]
+    m = result.get("response")
+    if m is not None:
+        settling = "not settled" if m["settling_time_s"] is None else f"{m['settling_time_s'] * 1e3:.4g} ms"
+        lines.append(f"loop response: settling {settling} ({m['settling_band'] * 100:g} % band), "
+                     f"overshoot {m['overshoot_pct']:.3g} %")
+    return "\n".join(lines)
+
+
+def _signal_result(args, signal, design=None):
+    """The signal as a dict, with the loop's response metrics when a loop is given (or designed for)."""
+    if design is None and args.controller is not None:
+        design = _design(args)
+    result = signal.to_dict()
+    if design is not None:
+        result["response"] = signal.metrics(closed_loop_of(design), band=args.band).to_dict()
+    return result
 
 
 def _render_feedforward(result):
@@ -36,11 +53,12 @@ def _run(args):
         result = designer(_design(args), band=args.band, max_overshoot_pct=args.max_overshoot)
         emit(args, result.to_dict(), render_design)
     elif kind == "deductive":
-        emit(args, deductive_prefilter(_design(args), band=args.band).to_dict(), _render_signal)
+        design = _design(args)
+        emit(args, _signal_result(args, deductive_prefilter(design, band=args.band), design), _render_signal)
     elif kind == "staircase":
-        emit(args, staircase(args.levels, args.step_s).to_dict(), _render_signal)
+        emit(args, _signal_result(args, staircase(args.levels, args.step_s)), _render_signal)
     elif kind == "geometric":
-        emit(args, geometric_staircase(args.levels, args.step_s).to_dict(), _render_signal)
+        emit(args, _signal_result(args, geometric_staircase(args.levels, args.step_s)), _render_signal)
     else:
         if args.alpha is None or args.beta is None:
             raise DesignError("The feedforward F2 needs --alpha and --beta (rad/s).")

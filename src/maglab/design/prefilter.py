@@ -16,7 +16,7 @@ import scipy.optimize
 
 from maglab.design.base import Design, analyze_loop
 from maglab.errors import DesignError
-from maglab.lti import as_zpk, closed_loop, step_metrics, zpk
+from maglab.lti import as_zpk, closed_loop, step_metrics, trajectory_metrics, zpk
 from maglab.validate import check_int, check_positive, check_real
 
 OWNER = "the prefilter"
@@ -27,7 +27,8 @@ REFINEMENTS = 2
 POLISH_EVALUATIONS = 300
 
 
-def _closed_loop_T(design):
+def closed_loop_of(design):
+    """T = J/(1 + J) of a Design (zpk form), the loop a prefilter acts on."""
     if not isinstance(design, Design):
         raise DesignError(f"The 'design' of {OWNER} must be a maglab Design. Got {type(design).__name__} instead.")
     controller = design.controller_zpk if design.controller_zpk is not None else as_zpk(design.controller)
@@ -93,7 +94,7 @@ def _prefilter_design(design, name, prefilter, spec, parameters):
 def lowpass_prefilter(design, band=0.02, max_overshoot_pct=1.0):
     """``F = 1/(1 + tau s)`` with tau (s) minimizing the settling time of F T, overshoot <= the limit."""
     limit = check_real(max_overshoot_pct, "max_overshoot_pct", OWNER, DesignError, minimum=0.0)
-    T = _closed_loop_T(design)
+    T = closed_loop_of(design)
     base = _base_metrics(T, band)
     span = np.logspace(np.log10(max(base.rise_time_s, 1e-9) / 10.0), np.log10(10.0 * base.settling_time_s), GRID_POINTS)
     value, point = _grid_search(lambda tau: _score(T, zpk([], [-1.0 / tau], 1.0 / tau), band, limit)[0], [span], GRID_POINTS)
@@ -113,7 +114,7 @@ def lowpass_prefilter(design, band=0.02, max_overshoot_pct=1.0):
 def lag_prefilter(design, band=0.02, max_overshoot_pct=1.0):
     """``F = (1 + s/z)/(1 + s/p)`` (unit DC gain) with z, p (rad/s) minimizing the settling time of F T."""
     limit = check_real(max_overshoot_pct, "max_overshoot_pct", OWNER, DesignError, minimum=0.0)
-    T = _closed_loop_T(design)
+    T = closed_loop_of(design)
     base = _base_metrics(T, band)
     lo, hi = 0.1 / base.settling_time_s, 10.0 / max(base.rise_time_s, 1e-9)
     axis = np.logspace(np.log10(lo), np.log10(hi), LAG_GRID_POINTS)
@@ -173,6 +174,16 @@ class StepSignal:
             previous = level
         return y
 
+    def metrics(self, closed_loop_T, band=0.02, samples=20001):
+        """Settling time (s, from t = 0) and overshoot (%) of ``closed_loop_T`` driven by this signal, on the
+        response sampled over the last step time plus three times the loop's own step settling time."""
+        base = _base_metrics(as_zpk(closed_loop_T), band)
+        horizon = max(self.times_s) + 3.0 * base.settling_time_s + 10.0 * base.rise_time_s
+        t = np.linspace(0.0, horizon, samples)
+        y = self.response(closed_loop_T, t)
+        final = self.levels[-1] * base.final_value
+        return trajectory_metrics(t, y, step=final, target=final, band=band)
+
     def to_dict(self):
         return {"name": self.name, "times_s": list(self.times_s), "levels": list(self.levels)}
 
@@ -199,7 +210,7 @@ def geometric_staircase(n_steps, step_duration_s):
 def deductive_prefilter(design, band=0.02):
     """The two-level prefilter of 5.1.2: hold ``1/(1 + X)`` (X the fractional overshoot) until the peak time
     t_p of the unfiltered step response, then 1."""
-    T = _closed_loop_T(design)
+    T = closed_loop_of(design)
     base = _base_metrics(T, band)
     if not base.overshoot_pct or base.peak_time_s is None:
         raise DesignError("The deductive prefilter needs a step response with overshoot; this one has none.")

@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from maglab.lti.trajectory import trajectory_metrics
 from maglab.sim import kernel as K
 
 FINAL_WINDOW = 0.05  # fraction of the run averaged for the final value
@@ -49,17 +50,6 @@ class SimulationMetrics:
         return asdict(self)
 
 
-def _settling(t, z, final, step, band, t_step):
-    after = t >= t_step - 1e-12
-    outside = np.flatnonzero(after & (np.abs(z - final) > band * abs(step)))
-    if outside.size == 0:
-        return 0.0
-    last = outside[-1]
-    if last == t.size - 1:
-        return None
-    return float(t[last + 1] - t_step)
-
-
 def _contacts(t, contact):
     """(levitated, hit_stop, first_contact_s, lift_off_s) from the per-sample contact codes."""
     in_flight = np.flatnonzero(contact == 0)
@@ -85,11 +75,9 @@ def compute_metrics(record, period_s, voltage_driver=True, step_time_s=0.0, step
     t_step, step = float(step_time_s), float(step_m)
     n_final = max(1, int(round(FINAL_WINDOW * t.size)))
     final = float(np.mean(z[-n_final:]))
-    after = t >= t_step - 1e-12
     if step != 0.0:
-        settle2 = _settling(t, z, final, step, 0.02, t_step)
-        settle5 = _settling(t, z, final, step, 0.05, t_step)
-        overshoot = max(0.0, float(np.max((z[after] - final) * np.sign(step)))) * 100.0 / abs(step)
+        two, five = (trajectory_metrics(t, z, step, final, band, t_step) for band in (0.02, 0.05))
+        settle2, settle5, overshoot = two.settling_time_s, five.settling_time_s, two.overshoot_pct
     else:
         settle2 = settle5 = overshoot = None
     out = record[:, K.R_DRV_OUT]
