@@ -19,7 +19,7 @@ s = control.tf("s")
 C488 = -6100 * (1 + s / 3) / (1 + s / 0.019) * (1 + s / 70) / (1 + s / 100) * (1 / (1 + s / 3000)) ** 3 \
     * (1 + s / 31.34) * (1 + s / 181.13)
 MODERATE = -20 * (s + 3) * (s + 50) / ((s + 0.5) * (s**2 + 40 * s + 900))
-CC = shutil.which("cc") or shutil.which("gcc")
+CC = shutil.which("cc") or shutil.which("gcc")  # the C export is tested by compiling it: a compiler is required
 
 
 def quiet(*args, **kwargs):
@@ -50,7 +50,6 @@ def run_c(library, name, nsections, e):
     return first, second
 
 
-@pytest.mark.skipif(CC is None, reason="no C compiler on this machine")
 @pytest.mark.parametrize("method, sections, limits", [
     ("tustin", True, None),
     ("zoh-sections", True, (-8.0, 8.0)),
@@ -72,7 +71,6 @@ def test_compiled_c_equals_the_python_runner(tmp_path, method, sections, limits)
         assert np.max(np.abs(free - expected)) > 1e-3 * scale
 
 
-@pytest.mark.skipif(CC is None, reason="no C compiler on this machine")
 def test_compiled_pure_gain_controller(tmp_path):
     deq = DifferenceEquation(0.01, -3.5, ())
     library = build_library(deq, tmp_path, "gain_only")
