@@ -24,7 +24,7 @@ import scipy.signal
 from maglab.discrete.pairing import clean_roots, group_roots
 from maglab.discrete.sampling import SamplingRuleWarning, sampling_rule_from_roots
 from maglab.discrete.sections import DifferenceEquation, Section, cascade_statespace
-from maglab.discrete.zpk import continuous_zpk, statespace_zpk
+from maglab.discrete.zpk import continuous_zpk, sampled_zeros
 from maglab.errors import DiscretizationError
 from maglab.validate import check_choice, check_positive
 
@@ -88,7 +88,7 @@ def zoh_zpk(zeros, poles, gain, period_s):
     block[:n, n:] = B * period_s
     phi = scipy.linalg.expm(block)
     Ad, Bd = phi[:n, :n], phi[:n, n:]
-    zd, _, _ = statespace_zpk(Ad, Bd, C, D, discrete=True)
+    zd = sampled_zeros(Ad, Bd, C, D)
     pd = clean_roots(np.exp(poles * period_s))
     # the gain against the exact poles e^{pT}
     point = np.exp(0.9j)

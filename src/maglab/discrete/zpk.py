@@ -2,11 +2,10 @@
 
 import control
 import numpy as np
-import scipy.linalg
 
 from maglab.discrete.pairing import clean_roots
 from maglab.errors import AnalysisError, DiscretizationError
-from maglab.lti.zpk import Zpk, as_zpk
+from maglab.lti.zpk import Zpk, as_zpk, invariant_zeros
 
 
 def continuous_zpk(controller):
@@ -39,29 +38,12 @@ def continuous_zpk(controller):
     return clean_roots(G.zeros), clean_roots(G.poles), float(G.gain)
 
 
-def statespace_zpk(A, B, C, D, discrete):
-    """(zeros, poles, gain) of a SISO state space: poles = eig(A), zeros = finite invariant zeros."""
+def sampled_zeros(A, B, C, D):
+    """Zeros of a SISO discrete state space (e.g. the ZOH equivalent), polished by Newton steps on H(z)."""
     A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in (A, B, C, D))
-    n = A.shape[0]
-    poles = clean_roots(np.linalg.eigvals(A)) if n else np.zeros(0, complex)
-    if n == 0:
-        return np.zeros(0, complex), poles, float(D[0, 0])
-    # zeros are invariant under input/output scaling: unit-norm B and C make the pencil accurate
-    b_norm = np.linalg.norm(B) or 1.0
-    c_norm = np.linalg.norm(C) or 1.0
-    pencil_a = np.block([[A, B / b_norm], [C / c_norm, D / (b_norm * c_norm)]])
-    pencil_b = np.zeros_like(pencil_a)
-    pencil_b[:n, :n] = np.eye(n)
-    with np.errstate(all="ignore"):
-        values = scipy.linalg.eigvals(pencil_a, pencil_b)
-    scale = max(1.0, np.max(np.abs(poles)))
-    zeros = values[np.isfinite(values) & (np.abs(values) < 1e10 * scale)]
-    zeros = clean_roots(_polish_zeros(A, B, C, D, zeros))
-    # gain from one evaluation at a point away from every root
-    point = (1.3 + 0.7j) * scale if not discrete else np.exp(0.9j)
-    response = (C @ np.linalg.solve(point * np.eye(n) - A, B) + D)[0, 0]
-    shape = np.prod(point - zeros) / np.prod(point - poles)
-    return zeros, poles, float(np.real(response / shape))
+    if A.shape[0] == 0:
+        return np.zeros(0, complex)
+    return clean_roots(_polish_zeros(A, B, C, D, invariant_zeros(A, B, C, D)))
 
 
 def _polish_zeros(A, B, C, D, zeros, iterations=4):

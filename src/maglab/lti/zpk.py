@@ -232,6 +232,19 @@ def _check_siso_continuous(sys):
         raise AnalysisError(f"Only continuous-time systems are analysed here. Got dt={sys.dt!r} instead.")
 
 
+def invariant_zeros(A, B, C, D):
+    """Finite invariant zeros of a SISO (A, B, C, D): the finite generalized eigenvalues of the Rosenbrock pencil
+    [[A, B], [C, D]] - z [[I, 0], [0, 0]] (B and C scaled to unit norm, which leaves the zeros unchanged)."""
+    n = A.shape[0]
+    b_norm = np.linalg.norm(B) or 1.0
+    c_norm = np.linalg.norm(C) or 1.0
+    pencil_a = np.block([[A, B / b_norm], [C / c_norm, D / (b_norm * c_norm)]])
+    pencil_b = np.block([[np.eye(n), np.zeros((n, 1))], [np.zeros((1, n)), np.zeros((1, 1))]])
+    alpha, beta = scipy.linalg.eigvals(pencil_a, pencil_b, homogeneous_eigvals=True)
+    finite = np.abs(beta) > 1e-9 * np.abs(alpha)
+    return alpha[finite] / beta[finite]
+
+
 def zpk_from_ss(A, B, C, D):
     """Zeros (Rosenbrock pencil), poles (eigenvalues) and gain of a SISO state-space system."""
     A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (A, B, C, D))
@@ -242,11 +255,7 @@ def zpk_from_ss(A, B, C, D):
     B = np.linalg.solve(T, B)
     C = C @ T
     poles = np.linalg.eigvals(A)
-    pencil_a = np.block([[A, B], [C, D]])
-    pencil_b = np.block([[np.eye(n), np.zeros((n, 1))], [np.zeros((1, n)), np.zeros((1, 1))]])
-    alpha, beta = scipy.linalg.eigvals(pencil_a, pencil_b, homogeneous_eigvals=True)
-    finite = np.abs(beta) > 1e-9 * np.abs(alpha)
-    zeros = alpha[finite] / beta[finite]
+    zeros = invariant_zeros(A, B, C, D)
     # Gain from one evaluation away from the roots.
     radius = 1.0 + np.max(np.abs(np.concatenate([poles, zeros, [0.0]])))
     s0 = 2.0 * radius * np.exp(0.3j)
