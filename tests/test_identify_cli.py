@@ -6,7 +6,7 @@ import tomllib
 import pytest
 
 from maglab.cli.main import main
-from maglab.rig import bundled_data_path, read_rig_dict, rig_from_dict
+from maglab.rig import bundled_data_path, merge_fragment, read_rig_dict, rig_from_dict
 
 MUDRY = str(bundled_data_path("mudry_force_field.csv"))
 
@@ -69,17 +69,7 @@ def test_out_writes_fragment_summary_and_plot(tmp_path, capsys, method, path, op
     fragment = tomllib.loads((out / f"{method}.toml").read_text())
     assert all(f"identified by maglab identify {method} from {path}" in text or "given" in text or "tau R" in text
                for text in fragment["sources"].values())
-    data = read_rig_dict(rig)
-    for table in replace:  # a replaced table takes its sources with it
-        data["sources"] = {k: v for k, v in data["sources"].items() if not k.startswith(f"{table}.")}
-    for table, values in fragment.items():
-        if table == "sources":
-            data["sources"].update(values)
-        elif table in replace:
-            data[table] = values
-        else:
-            data[table].update(values)
-    rig_from_dict(data)  # the merged rig validates
+    rig_from_dict(merge_fragment(read_rig_dict(rig), fragment, replace))  # the merged rig validates
     assert sorted(p.name for p in out.iterdir()) == sorted(
         [f"{method}.toml", f"{method}.json", f"{method}_residuals.png"])
 

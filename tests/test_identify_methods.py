@@ -15,7 +15,7 @@ from maglab.identify import (
     rig_fragment,
     synthetic,
 )
-from maglab.rig import load_rig, read_rig_dict, rig_from_dict
+from maglab.rig import load_rig, merge_fragment, read_rig_dict, rig_from_dict
 from maglab.rig.sensor import SensorCalibration
 
 SEEDS = range(8)
@@ -43,15 +43,7 @@ def _check_calibrated(estimates, truths, stds):
 
 def _merged_rig(base, fragment, replace=()):
     """A bundled rig with the fragment's tables merged in (tables in ``replace`` replaced whole)."""
-    data = read_rig_dict(base)
-    for table, values in fragment.items():
-        if table == "sources":
-            data["sources"].update(values)
-        elif table in replace:
-            data[table] = values
-        else:
-            data.setdefault(table, {}).update(values)
-    return rig_from_dict(data)
+    return rig_from_dict(merge_fragment(read_rig_dict(base), fragment, replace))
 
 
 # --- equilibrium line (thesis 3.3) ---

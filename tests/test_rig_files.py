@@ -121,3 +121,19 @@ def test_rig_show_json_has_both_parameterizations(capsys):
     assert main(["rig", "show", "mcgill-2015", "--json"]) == 0
     magnet = json.loads(capsys.readouterr().out)["magnet"]
     assert {"L0_H", "k1_H_m", "k2_m", "gamma", "a_m"} <= set(magnet)
+
+
+def test_merge_fragment_updates_or_replaces_tables():
+    from maglab.rig import merge_fragment, read_rig_dict
+
+    base = read_rig_dict("mcgill-2015")
+    fragment = {"coil": {"resistance_ohm": 30.0}, "sensor": {"kind": "laser", "breakpoints_m": [],
+                                                             "slopes_V_per_m": [100.0], "intercepts_V": [0.0],
+                                                             "bandwidth_Hz": 2400.0},
+                "sources": {"coil.resistance_ohm": "identified", "sensor.slopes_V_per_m": "identified"}}
+    merged = merge_fragment(base, fragment, replace=("sensor",))
+    rig = rig_from_dict(merged)
+    assert rig.coil_resistance_ohm == 30.0 and rig.magnet.k2_m == pytest.approx(0.0146)
+    assert rig.sensor.kind == "laser" and rig.sensor.slopes_V_per_m == (100.0,)
+    assert "sensor.breakpoints_m" not in merged["sources"] and merged["sources"]["coil.resistance_ohm"] == "identified"
+    assert base["coil"]["resistance_ohm"] == 25.267          # the input is not modified

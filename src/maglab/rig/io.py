@@ -39,6 +39,26 @@ def read_rig_dict(name_or_path):
         raise RigError(f"The rig file '{text_source}' cannot be read: {error}.") from None
 
 
+def merge_fragment(rig_dict, fragment, replace=()):
+    """A copy of the parsed rig file ``rig_dict`` with an identification ``fragment`` (its tables) merged in.
+
+    Tables named in ``replace`` are replaced whole and lose their old ``[sources]`` entries (e.g. a new sensor
+    calibration with another number of zones); the others are updated key by key. Validate the result with
+    :func:`rig_from_dict`.
+    """
+    data = {k: dict(v) if isinstance(v, dict) else v for k, v in rig_dict.items()}
+    sources = {k: v for k, v in data.get("sources", {}).items() if k.partition(".")[0] not in replace}
+    for table, values in fragment.items():
+        if table == "sources":
+            sources.update(values)
+        elif table in replace:
+            data[table] = dict(values)
+        else:
+            data.setdefault(table, {}).update(values)
+    data["sources"] = sources
+    return data
+
+
 def load_rig(name_or_path=DEFAULT_RIG):
     """Load and validate a rig: a bundled name (``mcgill-2015``, ``heig-vd-2008``) or a path to a TOML file."""
     default_name = Path(str(name_or_path)).stem
