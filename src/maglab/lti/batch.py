@@ -21,18 +21,13 @@ Memory stays bounded: :func:`iter_evaluate` streams the candidates in chunks.
 from dataclasses import dataclass, fields
 
 import numpy as np
-from numba import njit
 
 from maglab.errors import AnalysisError
+from maglab.lti.batch_kernels import abs_peak_kernel, frequency_kernel, step_kernel
 from maglab.lti.step import step_metrics, step_peak_abs
 from maglab.lti.zpk import zpk
 
-_ENVELOPE_TOL = 1e-3          # the time grid ends where the modal envelope is below this fraction of |y_final|
-_PEAK_TAIL_TOL = 2e-6         # ... and, to find small late overshoots, this (maglab.lti.step's tail: 1e-4 of 2 %)
 _REPEATED_POLES_REL = 1e-6    # relative pole separation under which residues are not trusted
-_POINTS_PER_DECADE = 20
-_SAMPLES_PER_PERIOD = 20
-_OVERSHOOT_FLOOR_PCT = 1e-9  # overshoots at or below this count as 0 (as maglab.lti.step_metrics)
 
 
 @dataclass(frozen=True)
@@ -186,205 +181,6 @@ class _Modal:
         self.coef = np.ascontiguousarray(np.take_along_axis(coef * weight, order, axis=1))
 
 
-@njit(cache=True)
-def _y(p, c, final, t):
-    acc = final
-    for i in range(p.size):
-        acc += (c[i] * np.exp(p[i] * t)).real
-    return acc
-
-
-@njit(cache=True)
-def _response(p, c, final, scale, tol):
-    """(t, y): the step response on a time grid ending where the envelope sum |c_i| exp(Re p_i t) is below
-    ``tol * scale``: a uniform grid with ``_SAMPLES_PER_PERIOD`` samples per period of every long-lived
-    significant mode, plus a log grid from 1/20 of the fastest time constant resolving the short-lived ones
-    (significant: above 0.2 % of ``scale``)."""
-    amp, sig = np.abs(c), p.real
-    target, t_end = tol * scale, 0.0
-    for _ in range(60):  # Newton on log(envelope/target): convex and decreasing, so it converges monotonically
-        total, slope = 0.0, 0.0
-        for i in range(p.size):
-            e = amp[i] * np.exp(sig[i] * t_end)
-            total += e
-            slope += e * sig[i]
-        if total <= target * (1 + 1e-9):
-            break
-        t_end = max(t_end - (np.log(total) - np.log(target)) * total / slope, 0.0)
-    t_end = max(t_end, 3.0 / np.min(-sig))
-    n_u, n_d, fast = 48.0, 8.0, np.max(np.abs(p))
-    for i in range(p.size):
-        if amp[i] <= 2e-3 * scale:
-            continue
-        life = min(np.log(amp[i] / (2e-3 * scale)) / -sig[i], t_end)
-        cycles = life * abs(p[i].imag) / (2 * np.pi)
-        if life >= 0.25 * t_end:
-            n_u = max(n_u, _SAMPLES_PER_PERIOD * cycles * t_end / life)
-        else:
-            n_d = max(n_d, 2.3 * _SAMPLES_PER_PERIOD * cycles)
-    n_u, n_d = int(np.ceil(min(n_u, 4096.0))), int(np.ceil(min(n_d, 512.0)))
-    decades = int(np.ceil(min(max(np.log10(t_end * fast * 20.0), 1.0), 12.0)))
-    # the uniform part by the recurrence exp(p (t + dt)) = exp(p t) exp(p dt), the log part directly
-    t_u, y_u = np.arange(n_u + 1) * (t_end / n_u), np.full(n_u + 1, final)
-    for i in range(p.size):
-        z, w = np.exp(p[i] * (t_end / n_u)), c[i]
-        for k in range(n_u + 1):
-            y_u[k] += w.real
-            w *= z
-    n_l = decades * n_d
-    t_l = t_end * 10.0 ** (np.arange(n_l) / n_d - decades)
-    t, y = np.empty(n_u + 1 + n_l), np.empty(n_u + 1 + n_l)
-    i = j = 0
-    for k in range(t.size):  # merge the two sorted parts
-        if j >= n_l or (i <= n_u and t_u[i] <= t_l[j]):
-            t[k], y[k] = t_u[i], y_u[i]
-            i += 1
-        else:
-            t[k], y[k] = t_l[j], _y(p, c, final, t_l[j])
-            j += 1
-    return t, y
-
-
-@njit(cache=True)
-def _value(x, args):
-    """The functions the kernels search, selected by ``kind`` in ``args = (a0, a1, a2, a3, f0, kind, f1, f2)``.
-
-    Time (x = t; a0, a1 = poles, coefficients; f0 = final value, f1 = sign, f2 = level): kind 0 ``|y - final| -
-    level``, 1 ``sign y - level``, 2 ``|y| - level``. Frequency (x = log w; a0..a3 = numerator, denominator of the
-    given system, plant numerator, denominator; f0 = 1 when the given system is the loop J): kind 10 ``log |J|``,
-    11 ``Im J / |J|``, 12 ``|S|``, 13 ``|T|``, 14 ``|C|``.
-    """
-    a0, a1, a2, a3, f0, kind, f1, f2 = args
-    if kind < 10:
-        y = _y(a0, a1, f0, x)
-        if kind == 0:
-            return abs(y - f0) - f2
-        return (f1 * y if kind == 1 else abs(y)) - f2
-    j, c = _loop_controller(x, a0, a1, a2, a3, f0 > 0.5)
-    if kind == 10:
-        return np.log(abs(j))
-    if kind == 11:
-        return j.imag / abs(j)
-    if kind == 12:
-        return 1.0 / abs(1.0 + j)
-    return abs(j / (1.0 + j)) if kind == 13 else abs(c)
-
-
-@njit(cache=True)
-def _root(args, lo, hi):
-    """Root of ``_value(x, args)`` in [lo, hi] (values of other signs at the ends) by the Illinois method."""
-    f_lo, f_hi = _value(lo, args), _value(hi, args)
-    x, side = 0.5 * (lo + hi), 0
-    for _ in range(100):
-        x = 0.5 * (lo + hi) if f_hi == f_lo else (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-        if not min(lo, hi) <= x <= max(lo, hi):
-            x = 0.5 * (lo + hi)
-        f_x = _value(x, args)
-        if f_x == 0.0 or abs(hi - lo) <= 1e-15 * max(abs(hi), abs(lo)):
-            break
-        if (f_x > 0) == (f_lo > 0):
-            lo, f_lo = x, f_x
-            if side == 1:
-                f_hi *= 0.5
-            side = 1
-        else:
-            hi, f_hi = x, f_x
-            if side == -1:
-                f_lo *= 0.5
-            side = -1
-    return x
-
-
-@njit(cache=True)
-def _golden(args, a, b, tol):
-    """(x, value) of the maximum of ``_value(x, args)`` on [a, b] by golden-section search, to ``|b - a| <= tol``."""
-    ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
-    f1, f2 = _value(x1, args), _value(x2, args)
-    for _ in range(200):
-        if b - a <= tol:
-            break
-        if f2 > f1:
-            a, x1, f1 = x1, x2, f2
-            x2 = a + ratio * (b - a)
-            f2 = _value(x2, args)
-        else:
-            b, x2, f2 = x2, x1, f1
-            x1 = b - ratio * (b - a)
-            f1 = _value(x1, args)
-    return (x1, f1) if f1 >= f2 else (x2, f2)
-
-
-@njit(cache=True)
-def _peak(args, grid, values, tol):
-    """(x, value) of the largest sample of ``values`` on ``grid``, refined between the sample's neighbours."""
-    at = np.argmax(values)
-    if at == 0 or at == grid.size - 1:
-        return grid[at], values[at]
-    x, v = _golden(args, grid[at - 1], grid[at + 1], tol)
-    return (x, v) if v > values[at] else (grid[at], values[at])
-
-
-@njit(cache=True)
-def _step_kernel(poles, coef, finals, out):
-    """Per row: settling 2 %, settling 5 %, rise time, overshoot %, peak time, peak value (see docs/architecture)."""
-    none = np.zeros(0, dtype=np.complex128)
-    for r in range(poles.shape[0]):
-        p, c, final = poles[r], coef[r], finals[r]
-        mag, sign = abs(final), 1.0 if final > 0 else -1.0
-        t, y = _response(p, c, final, mag, _ENVELOPE_TOL)
-        for b, band in enumerate((0.02, 0.05)):
-            args = (p, c, none, none, final, 0, sign, band * mag)
-            last = -1
-            for k in range(t.size - 1, -1, -1):
-                if abs(y[k] - final) > band * mag:
-                    last = k
-                    break
-            if last == t.size - 1:
-                out[r, b] = np.nan
-                continue
-            lo, hi = (t[last], t[last + 1]) if last >= 0 else (0.0, 0.0)
-            for k in range(max(last + 1, 1), t.size - 1):  # excursions out of the band between two samples
-                e0, e1, e2 = abs(y[k - 1] - final), abs(y[k] - final), abs(y[k + 1] - final)
-                if e1 >= e0 and e1 >= e2 and e1 > 0.9 * band * mag:  # samples see >= 98.8 % of a peak
-                    x, v = _golden(args, t[k - 1], t[k + 1], 1e-10 * t[k + 1])
-                    if v > 0:
-                        lo, hi = x, t[k + 1]
-            out[r, b] = _root(args, lo, hi) if hi > 0 else 0.0
-        crossing = np.empty(2)
-        for j, fraction in enumerate((0.1, 0.9)):
-            crossing[j] = np.nan
-            for k in range(t.size):
-                if sign * y[k] >= fraction * mag:
-                    crossing[j] = 0.0 if k == 0 else _root((p, c, none, none, final, 1, sign,
-                                                            fraction * mag), t[k - 1], t[k])
-                    break
-        out[r, 2] = crossing[1] - crossing[0]
-        args = (p, c, none, none, final, 1, sign, 0.0)
-        t_peak, y_peak = _peak(args, t, sign * y, 1e-10 * t[-1])
-        if y_peak - mag < _ENVELOPE_TOL * mag:  # a small overshoot may come after the grid's end
-            t_long, y_long = _response(p, c, final, mag, _PEAK_TAIL_TOL)
-            t_late, y_late = _peak(args, t_long, sign * y_long, 1e-10 * t_long[-1])
-            if y_late > y_peak:
-                t_peak, y_peak = t_late, y_late
-        overshoot = 100.0 * (y_peak - mag) / mag
-        if overshoot > _OVERSHOOT_FLOOR_PCT:
-            out[r, 3], out[r, 4], out[r, 5] = overshoot, t_peak, sign * y_peak
-        else:
-            out[r, 3], out[r, 4], out[r, 5] = 0.0, np.nan, final
-
-
-@njit(cache=True)
-def _abs_peak_kernel(poles, coef, finals, directs, out):
-    """Per row: max |y(t)| over t >= 0 (including y(0+) and y(inf))."""
-    none = np.zeros(0, dtype=np.complex128)
-    for r in range(poles.shape[0]):
-        p, c, final = poles[r], coef[r], finals[r]
-        limit = max(abs(final), abs(directs[r]))
-        t, y = _response(p, c, final, max(limit, np.sum(np.abs(c))), _ENVELOPE_TOL)
-        out[r] = max(_peak((p, c, none, none, final, 2, 1.0, 0.0), t, np.abs(y), 1e-10 * t[-1])[1], limit)
-
-
 def _exact_zpk(num, den, poles):
     """maglab.lti Zpk of one row (for the rows with nearly repeated poles, done one by one)."""
     num = np.trim_zeros(num, "f")
@@ -398,7 +194,7 @@ def _step_metrics(modal, num, den, poles, stable):
     fast = rows[~modal.repeated[rows]]
     if fast.size:
         block = np.empty((fast.size, 6))
-        _step_kernel(modal.poles[fast], modal.coef[fast], modal.final[fast], block)
+        step_kernel(modal.poles[fast], modal.coef[fast], modal.final[fast], block)
         out[fast] = block
     for r in rows[modal.repeated[rows]]:
         system = _exact_zpk(num[r], den[r], poles[r])
@@ -417,7 +213,7 @@ def _peak_abs(num, den, poles, rows):
     fast = np.flatnonzero(~modal.repeated)
     if fast.size:
         block = np.empty(fast.size)
-        _abs_peak_kernel(modal.poles[fast], modal.coef[fast], modal.final[fast], modal.direct[fast], block)
+        abs_peak_kernel(modal.poles[fast], modal.coef[fast], modal.final[fast], modal.direct[fast], block)
         out[fast] = block
     for i in np.flatnonzero(modal.repeated):
         out[i] = step_peak_abs(_exact_zpk(num[rows[i]], den[rows[i]], poles[rows[i]])).peak_abs
@@ -454,65 +250,6 @@ def _corner_range(polys):
     return np.where(np.isfinite(low), low, 1.0), np.where(high > 0, high, 1.0)
 
 
-@njit(cache=True)
-def _horner(coef, s):
-    acc = 0j
-    for a in coef:
-        acc = acc * s + a
-    return acc
-
-
-@njit(cache=True)
-def _loop_controller_at(s, num, den, pn, pd, loop_given):
-    """(J, C) at s: num/den is J when ``loop_given`` (then C = J/P), else C (then J = C P)."""
-    given, plant = _horner(num, s) / _horner(den, s), _horner(pn, s) / _horner(pd, s)
-    return (given, given / plant) if loop_given else (given * plant, given)
-
-
-@njit(cache=True)
-def _loop_controller(x, num, den, pn, pd, loop_given):
-    """(J, C) at w = exp(x)."""
-    return _loop_controller_at(1j * np.exp(x), num, den, pn, pd, loop_given)
-
-
-@njit(cache=True)
-def _frequency_kernel(num, den, pn, pd, loop_given, log_lo, log_hi, out):
-    """Per row: PM (smallest in magnitude), its w_c, nearest lower/upper gain margins of the interior phase
-    crossings, and the sampled-then-refined peaks of |S|, |T|, |C| (the w = 0 and w -> inf limits are added later)."""
-    given_flag = 1.0 if loop_given else 0.0
-    for r in range(num.shape[0]):
-        n = int(np.ceil(_POINTS_PER_DECADE * (log_hi[r] - log_lo[r]) / np.log(10.0))) + 1
-        x = np.linspace(log_lo[r], log_hi[r], n)
-        vals, real = np.empty((5, n)), np.empty(n)
-        w, ratio = np.exp(log_lo[r]), np.exp(x[1] - x[0])
-        for k in range(n):  # vals: |J| - 1, Im J, |S|, |T|, |C|
-            j, c = _loop_controller_at(1j * w, num[r], den[r], pn, pd, loop_given)
-            w *= ratio
-            vals[0, k], vals[1, k], vals[2, k] = abs(j) - 1.0, j.imag, 1.0 / abs(1.0 + j)
-            vals[3, k], vals[4, k], real[k] = abs(j) * vals[2, k], abs(c), j.real
-        pm, wc, lower, upper = np.nan, np.nan, -np.inf, np.inf
-        for k in range(n - 1):
-            a, b = vals[0, k], vals[0, k + 1]
-            if np.isfinite(a) and np.isfinite(b) and (a > 0) != (b > 0):
-                xc = _root((num[r], den[r], pn, pd, given_flag, 10, 0.0, 0.0), x[k], x[k + 1])
-                j = _loop_controller(xc, num[r], den[r], pn, pd, loop_given)[0]
-                margin = np.degrees(np.angle(-j))
-                if np.isnan(pm) or abs(margin) < abs(pm):
-                    pm, wc = margin, np.exp(xc)
-            if (vals[1, k] > 0) != (vals[1, k + 1] > 0) and (real[k] < 0 or real[k + 1] < 0):
-                xp = _root((num[r], den[r], pn, pd, given_flag, 11, 0.0, 0.0), x[k], x[k + 1])
-                j = _loop_controller(xp, num[r], den[r], pn, pd, loop_given)[0]
-                if j.real < 0:
-                    g = -20.0 * np.log10(abs(j))
-                    if g < 0:
-                        lower = max(lower, g)
-                    else:
-                        upper = min(upper, g)
-        out[r, 0], out[r, 1], out[r, 2], out[r, 3] = pm, wc, lower, upper
-        for kind in range(2, 5):
-            out[r, 2 + kind] = _peak((num[r], den[r], pn, pd, given_flag, 10 + kind, 0.0, 0.0), x, vals[kind], 1e-7)[1]
-
-
 def _s_mag(v):
     """|1/(1+J)|, 0 where J is infinite."""
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -532,7 +269,7 @@ def _frequency_metrics(num, den, loop_given, pn, pd, jn, jd, cn, cd, cl_poles):
     low = np.fmin(low, np.min(np.where(mags > 0, mags, np.inf), axis=1, initial=np.inf))
     high = np.fmax(high, np.max(mags, axis=1, initial=0.0))
     block = np.empty((jn.shape[0], 7))
-    _frequency_kernel(num.astype(complex), den.astype(complex), pn.astype(complex), pd.astype(complex), loop_given,
+    frequency_kernel(num.astype(complex), den.astype(complex), pn.astype(complex), pd.astype(complex), loop_given,
                       np.log(low) - 2 * np.log(10.0), np.log(high) + 2 * np.log(10.0),
                       block)
     lower, upper = block[:, 2], block[:, 3]
