@@ -186,3 +186,23 @@ def test_discretize_and_analyze_takes_a_design():
         discretize_and_analyze(design, 0.01, require_stable=True)
     alone = discretize_and_analyze(C488, 0.01)
     assert alone.loop is None and alone.sampling_bandwidth is None and not alone.sampling.ok
+
+
+def test_prefilter_shapes_the_sampled_step_like_the_continuous_one():
+    """With a prefilter F on the reference, the sampled step follows F T: at a fast sampling period its metrics
+    approach the continuous ones of the prefiltered loop (a fixed low-pass, whose tail is not at the band edge)."""
+    from maglab.design import thesis, thesis_bmethod
+    from maglab.lti import Loop
+
+    design = thesis_bmethod(leads=(thesis.J21,))
+    lowpass = control.tf([1.0], [0.1, 1.0])
+    continuous = step_metrics(Loop(plant=design.plant, controller=design.controller,
+                                   prefilter=lowpass).reference_to_output_zpk())
+    period = 0.0002
+    deq = discretize(design.controller, period)
+    with_f = analyze_discrete_loop(deq, design.plant, prefilter=discretize(lowpass, period))
+    without = analyze_discrete_loop(deq, design.plant)
+    assert with_f.step.overshoot_pct == pytest.approx(continuous.overshoot_pct, abs=0.5)
+    assert with_f.step.settling_time_s == pytest.approx(continuous.settling_time_s, rel=0.02)
+    assert without.step.overshoot_pct > 90.0 > with_f.step.overshoot_pct + 20.0   # the loop alone overshoots
+    assert with_f.frequency.phase_margin_deg == without.frequency.phase_margin_deg

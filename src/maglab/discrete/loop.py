@@ -211,9 +211,20 @@ def _step_samples_metrics(A, B, C, D, period_s, band, stable, poles):
                        horizon_s=float(t[-1]), note="metrics on the samples y(kT)")
 
 
-def analyze_discrete_loop(deq, plant, delay_samples=0, band=0.02, sampling=None):
+def _series(first, second):
+    """State space of ``second`` after ``first`` (SISO, discrete): u -> first -> second -> y."""
+    A1, B1, C1, D1 = first
+    A2, B2, C2, D2 = second
+    A = np.block([[A1, np.zeros((A1.shape[0], A2.shape[0]))], [B2 @ C1, A2]])
+    return A, np.vstack([B1, B2 @ D1]), np.hstack([D2 @ C1, C2]), D2 @ D1
+
+
+def analyze_discrete_loop(deq, plant, delay_samples=0, band=0.02, sampling=None, prefilter=None):
     """Stability, margins (every gain/phase margin, Ms, Mt) and sampled step metrics of C(z) with the
-    ZOH-sampled ``plant`` (python-control TF/SS, continuous), unity negative feedback, limiters ignored."""
+    ZOH-sampled ``plant`` (python-control TF/SS, continuous), unity negative feedback, limiters ignored.
+
+    ``prefilter``: an optional DifferenceEquation on the reference (same period); the step metrics are then those
+    of the prefiltered reference, as the twin runs it (stability and margins are the loop's)."""
     if not isinstance(deq, DifferenceEquation):
         raise DiscretizationError(f"analyze_discrete_loop needs a DifferenceEquation. Got {deq!r}.")
     delay_samples = check_int(delay_samples, "delay_samples", "analyze_discrete_loop", DiscretizationError,
@@ -232,7 +243,15 @@ def analyze_discrete_loop(deq, plant, delay_samples=0, band=0.02, sampling=None)
     J_w = _w_plane(clean_roots(zeros), clean_roots(poles), ck * pk, T)
     freq = _frequency_metrics(J_w, T)
     nyquist = nyquist_stability(J_w)
-    step = _step_samples_metrics(A, B, C, D, T, band, stable, cl_poles)
+    if prefilter is not None:
+        if not isinstance(prefilter, DifferenceEquation) or prefilter.period_s != T:
+            raise DiscretizationError(f"The 'prefilter' of analyze_discrete_loop must be a DifferenceEquation with "
+                                      f"the loop's period {T:g} s. Got {prefilter!r}.")
+        A, B, C, D = _series(prefilter.to_statespace(), (A, B, C, D))
+        cl_poles_and_prefilter = clean_roots(np.linalg.eigvals(A))
+        step = _step_samples_metrics(A, B, C, D, T, band, stable, cl_poles_and_prefilter)
+    else:
+        step = _step_samples_metrics(A, B, C, D, T, band, stable, cl_poles)
     return DiscreteLoopAnalysis(period_s=T, delay_samples=delay_samples, closed_loop_poles_z=tuple(cl_poles),
                                 max_pole_magnitude=rho, stable=stable, frequency=freq, nyquist=nyquist,
                                 step=step, sampling=sampling)

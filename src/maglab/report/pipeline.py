@@ -127,7 +127,8 @@ def _discretization(designs, plant, period_s, progress):
             warnings.simplefilter("always", SamplingRuleWarning)
             deq = discretize(design.controller, period_s, method="tustin")
         rule = [str(w.message) for w in caught if issubclass(w.category, SamplingRuleWarning)]
-        sampled = analyze_discrete_loop(deq, plant, band=BAND)
+        prefilter = None if design.prefilter is None else discretize(design.prefilter, period_s, method="tustin")
+        sampled = analyze_discrete_loop(deq, plant, band=BAND, prefilter=prefilter)
         out[name] = {
             "sections": len(deq.sections), "sampling_rule": rule[0] if rule else "met",
             "stable": sampled.stable, "max_pole_magnitude": sampled.max_pole_magnitude,
