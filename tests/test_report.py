@@ -89,3 +89,17 @@ def test_report_numbers_equal_maglab_simulate(report_dir, capsys):
         mine = data["twin"][name]["step"]
         for key in ("settling_time_2pct_s", "overshoot_pct", "static_error_m", "peak_coil_voltage_V"):
             assert simulated[key] == pytest.approx(mine[key], rel=1e-9, abs=1e-12), (name, key)
+
+
+def test_report_runs_on_a_current_driven_rig_without_sensor_calibration():
+    """heig-vd-2008: current driver, no [sensor] table (the twin then uses an ideal laser)."""
+    from maglab.report.pipeline import run_report
+
+    messages = []
+    result = run_report("heig-vd-2008", progress=messages.append)
+    assert result.data["rig"]["driver"]["mode"] == "current"
+    assert set(result.data["twin"]) == set(result.data["designs"])
+    for name, runs in result.data["twin"].items():
+        assert runs["step"]["levitated"] and runs["disturbance"]["levitated"], name
+        assert runs["step"]["peak_coil_voltage_V"] is None      # a current driver: no coil voltage is modelled
+    assert any("twin" in m for m in messages) and messages[0] == "rig: heig-vd-2008"
