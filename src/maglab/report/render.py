@@ -135,7 +135,13 @@ def _twin_section(data, figures):
                        fmt(r["disturbance"]["peak_coil_voltage_V"], unit=" V"), fmt(r["disturbance"]["levitated"]))
                       for n, r in twin.items())
     settings = data["settings"]
-    text = (f"The nonlinear plant with its driver limits (0 to 24 V), the capacitive sensor and converters, and "
+    driver = data["rig"]["driver"]
+    if driver["mode"] == "voltage":
+        limits = f"{driver['output_min_V']:g} to {driver['output_max_V']:g} V"
+    else:
+        limits = f"{driver['output_min_A']:g} to {driver['output_max_A']:g} A, current driver"
+    sensor = "the rig's sensor calibration" if data["rig"]["sensor"] else "an ideal laser sensor"
+    text = (f"The nonlinear plant with its driver limits ({limits}), {sensor} and converters, and "
             f"each controller as difference equations at Ts = {settings['sample_period_s'] * 1e3:g} ms: a "
             f"{settings['step_m'] * 1e3:g} mm step (through the design's prefilter), then a "
             f"{settings['disturbance_force_N'] * 1e3:g} mN downward force step. Settling uses the 2 % band of the "
