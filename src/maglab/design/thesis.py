@@ -50,10 +50,11 @@ def thesis_table41_design(ks_table, omega2_rad_s, k=3, plant=None, analyze=True)
     return bmethod(plant, ks_table / a1, omega2_rad_s=omega2_rad_s, k=k, sign=-1, analyze=analyze)
 
 
-def thesis_bmethod(leads=(), ks=TABLE43_KS, plant=None, analyze=True):
-    """Tables 4.3/4.4: ``J = -Ks J3 J11 J2 / (1 - s/a1)``, w2 = 3000, k = 3, J11 = (1 + s/3)/(1 + s/0.019)."""
+def thesis_bmethod(leads=(), ks=TABLE43_KS, plant=None, analyze=True, static_error_lag=TABLE43_LAG):
+    """Tables 4.3/4.4: ``J = -Ks J3 J11 J2 / (1 - s/a1)``, w2 = 3000, k = 3, J11 = (1 + s/s1)/(1 + s/p1) with
+    (s1, p1) = ``static_error_lag`` (default (3, 0.019) rad/s, Table 4.3 column 1)."""
     plant = thesis_plant(6) if plant is None else plant
-    return bmethod(plant, ks, omega2_rad_s=TABLE43_OMEGA2, k=TABLE43_K, static_error_lag=TABLE43_LAG,
+    return bmethod(plant, ks, omega2_rad_s=TABLE43_OMEGA2, k=TABLE43_K, static_error_lag=static_error_lag,
                    leads=leads, sign=-1, analyze=analyze)
 
 

@@ -8,7 +8,8 @@ the numbers are those of ``maglab analyze`` / ``maglab discretize`` / ``maglab s
 import warnings
 from dataclasses import dataclass, field
 
-from maglab.design import bmethod, lag_prefilter, pd_filtered, pid_pole_placement
+from maglab.design import lag_prefilter, pd_filtered, pid_pole_placement
+from maglab.design.thesis import J21, TABLE43_K, TABLE43_OMEGA2, thesis_bmethod
 from maglab.design.tune import Constraints, differential_evolution_search
 from maglab.design.tune_families import MethodBZeroErrorFamily
 from maglab.discrete import SamplingRuleWarning, discretize
@@ -31,7 +32,6 @@ CMAX_LIMIT_DB = 90.0
 PM_LIMIT_DEG = 45.0
 PREFILTER_OVERSHOOT_PCT = 2.0
 TUNE_BOUNDS = {"ks": (100.0, 3000.0), "s1_rad_per_s": (0.5, 50.0), "p1_rad_per_s": (0.001, 1.0)}
-TUNE_LEAD = (70.0, 100.0)           # the thesis' J21 (4.85)
 TUNE_GENERATIONS = 40
 STEP_M = 0.001
 DISTURBANCE_FORCE_N = 0.01          # a 10 mN downward force step (about 9 % of the McGill ball's weight)
@@ -73,11 +73,10 @@ def _designs(plant, progress):
     notes["PID"] = (f"PID with derivative filter by pole placement: zeta = {MUDRY_ZETA}, omega_n = {omega_n:.1f} "
                     "rad/s and a real pole at -omega_n.")
     progress("design: Method B as in the thesis (Table 4.4, J21)")
-    designs["Method B (thesis J21)"] = bmethod(plant, 270.0, omega2_rad_s=3000.0, k=3, static_error_lag=(3.0, 0.019),
-                                               leads=(TUNE_LEAD,), sign=-1)
+    designs["Method B (thesis J21)"] = thesis_bmethod(leads=(J21,), plant=plant)
     notes["Method B (thesis J21)"] = ("Generalized Method B with the thesis' parameters (Ks = 270, J11 = "
                                       "(1 + s/3)/(1 + s/0.019), J21, w2 = 3000, k = 3) on this rig's P(s).")
-    family = MethodBZeroErrorFamily(plant, lead=TUNE_LEAD)
+    family = MethodBZeroErrorFamily(plant, w2_rad_per_s=TABLE43_OMEGA2, k=TABLE43_K, lead=J21)
     constraints = Constraints(cmax_max=10 ** (CMAX_LIMIT_DB / 20.0), pm_min_deg=PM_LIMIT_DEG)
 
     def tune_progress(generation, total):
@@ -87,8 +86,8 @@ def _designs(plant, progress):
     tuned = differential_evolution_search(family, TUNE_BOUNDS, constraints, seed=0, maxiter=TUNE_GENERATIONS,
                                           progress=tune_progress).require_feasible()
     best = tuned.best["parameters"]
-    loop_design = bmethod(plant, best["ks"], omega2_rad_s=3000.0, k=3,
-                          static_error_lag=(best["s1_rad_per_s"], best["p1_rad_per_s"]), leads=(TUNE_LEAD,), sign=-1)
+    loop_design = thesis_bmethod(leads=(J21,), ks=best["ks"], plant=plant,
+                                 static_error_lag=(best["s1_rad_per_s"], best["p1_rad_per_s"]))
     progress("design: lag prefilter for the tuned Method B")
     designs["Method B tuned + prefilter"] = lag_prefilter(loop_design, band=BAND,
                                                           max_overshoot_pct=PREFILTER_OVERSHOOT_PCT)

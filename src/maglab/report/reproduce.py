@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from maglab.design import bmethod, mudry_pd_gains, thesis_plant, thesis_table41_design
+from maglab.design import mudry_pd_gains, thesis_bmethod, thesis_table41_design
 from maglab.identify import identify_force_field
 from maglab.plant import linearize
 from maglab.rig import bundled_data_path, load_rig
@@ -164,7 +164,7 @@ def thesis_table_rows():
         measured = _measured(thesis_table41_design(ks, w2))
         rows += [_table_row(column, key, value, measured[key]) for key, value in printed.items()]
     for column, ((ks, lag, leads), printed) in TABLE_43_44.items():
-        design = bmethod(thesis_plant(6), ks, omega2_rad_s=3000.0, k=3, static_error_lag=lag, leads=leads, sign=-1)
+        design = thesis_bmethod(leads=leads, ks=ks, static_error_lag=lag)
         measured = _measured(design)
         rows += [_table_row(column, key, value, measured[key]) for key, value in printed.items()]
     return rows
