@@ -147,6 +147,15 @@ def _write_outputs(result, out_dir):
     return sorted([*files, "pareto.png"])
 
 
+def _specs(family, defaults, given, need):
+    """Every parameter's spec: the given ones over the family's defaults; DesignError naming any missing one."""
+    specs = {**defaults, **given}
+    missing = [n for n in family.parameter_names if n not in specs]
+    if missing:
+        raise DesignError(f"The {family.name} {need} for {', '.join(missing)}.")
+    return specs
+
+
 def _run(args):
     plant = plant_from_args(args, DesignError) if (args.plant or args.rig) else thesis_plant(6)
     family = _family(args, plant)
@@ -155,18 +164,12 @@ def _run(args):
     constraints = _constraints(args)
     objective = f"settling_time_{args.band}pct_s"
     if args.method == "grid":
-        specs = {**grid_defaults, **given}
-        missing = [n for n in family.parameter_names if n not in specs]
-        if missing:
-            raise DesignError(f"The {family.name} grid needs --param for {', '.join(missing)}.")
+        specs = _specs(family, grid_defaults, given, "grid needs --param")
         axes = {n: _grid_axis(n, specs[n]) for n in family.parameter_names}
         result = grid_search(family, axes, constraints, objective, keep=args.keep,
                              progress=_Progress("evaluated", args.quiet))
     else:
-        specs = {**bound_defaults, **given}
-        missing = [n for n in family.parameter_names if n not in specs]
-        if missing:
-            raise DesignError(f"The {family.name} search needs --param bounds for {', '.join(missing)}.")
+        specs = _specs(family, bound_defaults, given, "search needs --param bounds")
         bounds = {n: _bounds(n, specs[n]) for n in family.parameter_names}
         result = differential_evolution_search(family, bounds, constraints, objective, seed=args.seed,
                                                integer=integer, maxiter=args.maxiter, popsize=args.popsize,
