@@ -4,6 +4,7 @@ import copy
 
 import pytest
 
+from maglab.cli.main import main
 from maglab.rig import read_rig_dict
 
 # Magnet tables for every force law, each holding a 10.85 g ball near 6 mm with a few hundred mA.
@@ -30,3 +31,10 @@ def rig_dict_with(**tables):
 def law_rig_dict(request):
     """A rig dict for each force law."""
     return rig_dict_with(magnet=LAW_MAGNETS[request.param])
+
+
+def run_cli(capsys, *argv):
+    """Run ``maglab argv...`` in-process: (exit status, stdout, stderr)."""
+    status = main(list(argv))
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err

@@ -4,15 +4,11 @@ import json
 
 import pytest
 
-from maglab.cli.main import main
+from tests.conftest import run_cli as run
 
 PLANT = "zpk([], [30.5122, -31.3407, -184.378], -7817.5)"
 
 
-def run(capsys, *argv):
-    status = main(list(argv))
-    out = capsys.readouterr()
-    return status, out.out, out.err
 
 
 def test_design_pd_mudry_json(capsys):

@@ -4,17 +4,13 @@ import json
 
 import pytest
 
-from maglab.cli.main import main
+from tests.conftest import run_cli as run
 from maglab.discrete import DifferenceEquation
 
 P = "--plant=-7817.5/((s-30.5122)*(s+31.3407)*(s+184.378))"
 LEAD = "--controller=-60*(1+s/20)/(1+s/300)"
 
 
-def run(capsys, *argv):
-    status = main(list(argv))
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def test_design_json_reports_loop_sampling_and_sensitivity(capsys):

@@ -6,15 +6,12 @@ import xml.dom.minidom
 import pytest
 
 from maglab.cli.main import main
+from tests.conftest import run_cli as run
 
 LOOP = "80*(490/(s+490))^3/(s-30.51)"
 PLANT = "zpk([], [30.5122, -31.3407, -184.378], -7817.5)"
 
 
-def run(capsys, *argv):
-    status = main(list(argv))
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def test_text_output_states_the_band_and_both_gain_margins(capsys):
