@@ -2,6 +2,7 @@
 
 import contextlib
 import copy
+from pathlib import Path
 
 import pytest
 
@@ -9,6 +10,8 @@ from maglab.cli.main import main
 from maglab.rig import load_rig, read_rig_dict
 from maglab.web.api import DesignerSession
 from maglab.web.server import DesignerServer
+
+RIGS_DIR = Path(__file__).parent / "rigs"   # rigs of other labs, not bundled
 
 # Magnet tables for every force law, each holding a 10.85 g ball near 6 mm with a few hundred mA.
 LAW_MAGNETS = {

@@ -10,14 +10,16 @@ from tests.conftest import LAW_MAGNETS, rig_dict_with
 
 CURRENT_DRIVER = {"mode": "current", "gain_A_per_V": 1.3, "offset_A": 0.02, "output_min_A": 0.0,
                   "output_max_A": 1.2, "bandwidth_Hz": 400.0}
+GAP_LAG_DRIVER = {"mode": "current", "gain_A_per_V": 4.4, "offset_A": -0.4, "output_min_A": 0.0,
+                  "output_max_A": 2.0, "lag": "gap_exponential", "tau_p1_s_m": 1.4142e-4, "tau_p2_m": 4.5626e-3}
 
 
-@pytest.mark.parametrize("driver", ["voltage", "current"])
+@pytest.mark.parametrize("driver", ["voltage", "current", "current, gap-dependent lag"])
 @pytest.mark.parametrize("law", sorted(LAW_MAGNETS))
 def test_casadi_dynamics_equal_plant_derivatives(law, driver):
     tables = {"magnet": LAW_MAGNETS[law]}
-    if driver == "current":
-        tables["driver"] = CURRENT_DRIVER
+    if driver != "voltage":
+        tables["driver"] = CURRENT_DRIVER if driver == "current" else GAP_LAG_DRIVER
     rig = rig_from_dict(rig_dict_with(**tables))
     plant = MaglevPlant(rig)
     f = rig_dynamics(rig)

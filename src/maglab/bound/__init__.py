@@ -7,6 +7,16 @@ from maglab.bound.minimum_time import MinimumTimeBound, minimum_time_bound
 from maglab.bound.model import law_expressions, rig_dynamics, rig_model
 from maglab.bound.ocp import BoundError
 from maglab.bound.plots import bound_figure
+from maglab.bound.trajectory import ReferenceTrajectory, reference_trajectory
 
-__all__ = ["MinimumTimeBound", "minimum_time_bound", "BoundError", "bound_figure", "law_expressions",
-           "rig_dynamics", "rig_model"]
+__all__ = [
+           "BoundError",
+           "MinimumTimeBound",
+           "ReferenceTrajectory",
+           "bound_figure",
+           "law_expressions",
+           "minimum_time_bound",
+           "reference_trajectory",
+           "rig_dynamics",
+           "rig_model",
+]

@@ -18,24 +18,28 @@ from maglab.errors import MaglabError
 from maglab.plant import MaglevPlant
 
 
-def _reluctance(law, i, z):
+def _reluctance(law, i, z, force_only):
     gap = law.k2_m + z
-    return law.k1_H_m * i**2 / (2.0 * gap**2), law.L0_H + law.k1_H_m / gap, -law.k1_H_m / gap**2
+    force = law.k1_H_m * i**2 / (2.0 * gap**2)
+    return force if force_only else (force, law.L0_H + law.k1_H_m / gap, -law.k1_H_m / gap**2)
 
 
-def _constant_inductance(law, i, z):
-    return law.k_N_m2_per_A2 * i**2 / (z + law.z_offset_m) ** 2, law.L_H, 0.0
+def _constant_inductance(law, i, z, force_only):
+    force = law.k_N_m2_per_A2 * i**2 / (z + law.z_offset_m) ** 2
+    return force if force_only else (force, law.L_H, 0.0)
 
 
-def _exponential(law, i, z):
-    inductance = law.L_face_H * ca.exp(-z / law.L_decay_m)
+def _exponential(law, i, z, force_only):
     force = i**2 * (law.p1_N_m_per_A2 / law.p2_m) * ca.exp(-z / law.p2_m)
+    if force_only:
+        return force
+    inductance = law.L_face_H * ca.exp(-z / law.L_decay_m)
     return force, inductance, -inductance / law.L_decay_m
 
 
-def _fitted(law, i, z):
+def _fitted(law, i, z, force_only):
     denominator = law.b0_A2_per_N + z * (law.b1_A2_per_N_m + z * (law.b2_A2_per_N_m2 + z * law.b3_A2_per_N_m3))
-    return i**2 / denominator, law.L_H, 0.0
+    return i**2 / denominator if force_only else (i**2 / denominator, law.L_H, 0.0)
 
 
 # law name -> (law, i, z) -> (force N, inductance H, dL/dz H/m) as CasADi expressions
@@ -43,14 +47,15 @@ _LAW_EXPRESSIONS = {"reluctance": _reluctance, "constant_inductance": _constant_
                     "exponential": _exponential, "fitted": _fitted}
 
 
-def law_expressions(law, i, z):
-    """(F(i, z) in N, L(z) in H, dL/dz in H/m) of force law ``law`` for CasADi symbols ``i`` (A), ``z`` (m)."""
+def law_expressions(law, i, z, force_only=False):
+    """(F(i, z) in N, L(z) in H, dL/dz in H/m) of force law ``law`` for CasADi symbols ``i`` (A), ``z`` (m);
+    with ``force_only`` just F (a current-driven rig's law needs no inductance)."""
     try:
         build = _LAW_EXPRESSIONS[law.name]
     except KeyError:
         raise MaglabError(f"The minimum-time bound has no CasADi model of the force law '{law.name}'. "
                           f"Known laws: {', '.join(sorted(_LAW_EXPRESSIONS))}.") from None
-    return build(law, i, z)
+    return build(law, i, z, force_only)
 
 
 @dataclass(frozen=True)
@@ -76,19 +81,33 @@ class OcpModel:
     position_max: float = np.inf
 
 
+STATIC_CURRENT_LAG_S = 1e-4  # a static current driver is modelled as a 0.1 ms first-order current loop
+
+
+def _current_time_constant(driver, z):
+    """The current loop's time constant (s) at gap ``z`` (a CasADi expression for the gap-dependent lag)."""
+    if driver.lag == "gap_exponential":
+        return driver.tau_p1_s_m / driver.tau_p2_m * ca.exp(-z / driver.tau_p2_m)
+    if driver.lag == "first_order":
+        return 1.0 / (2.0 * np.pi * driver.bandwidth_Hz)
+    return STATIC_CURRENT_LAG_S
+
+
 def rig_dynamics(rig):
-    """CasADi Function (x = (z, v, i), w = driver output) -> dx/dt of ``rig``, the physics of MaglevPlant."""
+    """CasADi Function (x = (z, v, i), w = driver output) -> dx/dt of ``rig``, the physics of MaglevPlant
+    (a static current driver gets a :data:`STATIC_CURRENT_LAG_S` current loop: the model keeps i as a state)."""
     x = ca.SX.sym("x", 3)
     w = ca.SX.sym("w")
     z, v, i = x[0], x[1], x[2]
     law = rig.magnet
-    force, inductance, dinductance = law_expressions(law, i, z)
-    acceleration = rig.gravity_m_per_s2 - force / rig.mass_kg
     if rig.driver.mode == "current":
-        di = 2.0 * np.pi * rig.driver.bandwidth_Hz * (w - i)
+        force = law_expressions(law, i, z, force_only=True)
+        di = (w - i) / _current_time_constant(rig.driver, z)
     else:
+        force, inductance, dinductance = law_expressions(law, i, z)
         emf = i * dinductance * v if law.motional_emf else 0.0
         di = (w - rig.coil_resistance_ohm * i - emf) / inductance
+    acceleration = rig.gravity_m_per_s2 - force / rig.mass_kg
     return ca.Function("maglev", [x, w], [ca.vertcat(v, acceleration, di)])
 
 
@@ -101,10 +120,12 @@ def driver_output_range(rig):
 
 
 def _fastest_time_constant_s(rig):
-    """Current-loop time constant 1/(2 pi f_d), or the smallest L(z)/R over the travel (s)."""
-    if rig.driver.mode == "current":
-        return 1.0 / (2.0 * np.pi * rig.driver.bandwidth_Hz)
+    """The current loop's smallest time constant over the travel, or the smallest L(z)/R over it (s)."""
     gaps = np.linspace(0.0, rig.z_max_m, 201)
+    if rig.driver.mode == "current":
+        if rig.driver.lag == "static":
+            return STATIC_CURRENT_LAG_S
+        return float(np.min(rig.driver.time_constant_s(gaps)))
     return float(np.min(rig.magnet.inductance_H(gaps)) / rig.coil_resistance_ohm)
 
 

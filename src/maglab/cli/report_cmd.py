@@ -50,16 +50,18 @@ def summary(result):
                         "phase_margin_deg": s["phase_margin_deg"], "Ms_db": s["Ms_db"],
                         "settling_time_s": s["settling_time_s"], "sampling_rule": s["sampling_rule"],
                         **design["sampled_verdict"]},
-            "twin_step": {**data["twin_step"][name], "levitated": twin["levitated"]},
+            "twin_step": {**data["twin_step"][name], "levitated": twin["levitated"],
+                          "ratio_to_bound": data["bound"]["ratio_to_bound"][name]},
         }
     return {"rig": data["rig"]["name"], "z0_m": data["rig"]["z0_m"], "lab": data["lab_source"],
-            "identified": [m["method"] for m in data["identification"]["measurements"]], "designs": designs}
+            "identified": [m["method"] for m in data["identification"]["measurements"]],
+            "bound_minimum_time_s": data["bound"]["minimum_time_s"], "designs": designs}
 
 
 def _designs_text(summary_data):
     width = max([28, *(len(name) for name in summary_data["designs"])])
     lines = [f"{'design':{width}} {'settling (2 %)':>15} {'overshoot':>10} {'Cmax':>9} {'sampled PM':>11} "
-             f"{'sampled Ms':>11} {'twin settling':>14}  sampled-loop verdict; twin"]
+             f"{'sampled Ms':>11} {'twin settling':>14} {'/ bound':>8}  sampled-loop verdict; twin"]
     for name, d in summary_data["designs"].items():
         def num(value, scale=1.0, spec=".1f"):
             return "-" if value is None else f"{value * scale:{spec}}"
@@ -67,7 +69,7 @@ def _designs_text(summary_data):
         lines.append(f"{name:{width}} {num(d['settling_time_s'], 1e3):>12} ms {num(d['overshoot_pct']):>8} % "
                      f"{num(d['Cmax_db']):>6} dB {num(d['sampled']['phase_margin_deg']):>7} deg "
                      f"{num(d['sampled']['Ms_db']):>8} dB {num(d['twin_step']['settling_time_s'], 1e3, '.0f'):>11}"
-                     f" ms  {verdict}" + (f"; twin: {d['twin_step']['reason']}" if d['twin_step']['reason'] else ""))
+                     f" ms {num(d['twin_step']['ratio_to_bound'], 1.0, '.2f'):>7}x  {verdict}" + (f"; twin: {d['twin_step']['reason']}" if d['twin_step']['reason'] else ""))
     return "\n".join(lines) + "\n"
 
 

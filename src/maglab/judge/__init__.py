@@ -5,6 +5,8 @@ A layer after ``sim`` (it runs the twin) and before ``report``/``cli``.
 """
 
 from maglab.judge.reference import judged_model_following
+from maglab.judge.trajectory import TrajectoryController, trajectory_step
 from maglab.judge.twin import TwinLoop, twin_judge, twin_step, twin_step_scenario
 
-__all__ = ["TwinLoop", "judged_model_following", "twin_judge", "twin_step", "twin_step_scenario"]
+__all__ = ["TrajectoryController", "TwinLoop", "judged_model_following", "trajectory_step", "twin_judge", "twin_step",
+           "twin_step_scenario"]

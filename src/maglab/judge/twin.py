@@ -3,8 +3,8 @@
 The run: the rig at its operating gap ``z0_m`` and sample period, the rig's own sensor (its calibration) with the
 given first-order bandwidth and delay (whole samples, on the measurement), the Tustin controller with anti-windup
 and its output limited to what the driver can take around the operating point (driver input range minus u0), a
-wide 16-bit DAC, the driver's own output limits (the 0-24 V of the McGill amplifier). The step is at 0.05 s;
-metrics from :class:`maglab.sim.SimulationMetrics` (true gap, 2 % band of the step, settling time from the step).
+16-bit DAC over the driver's input range, the driver's own output limits (the 0-24 V of the McGill amplifier).
+The step is at 0.05 s; metrics from :class:`maglab.sim.SimulationMetrics` (true gap, 2 % band of the step, settling time from the step).
 """
 
 import warnings
@@ -20,14 +20,13 @@ from maglab.validate import check_real
 
 OWNER = "twin judge"
 STEP_TIME_S = 0.05
-DAC_RANGE_V = (-10.0, 10.0)
 
 
 @dataclass(frozen=True)
 class TwinLoop:
     """The twin's loop for a judged step: rig, step (m), sensor bandwidth (Hz, None: the rig's), delay (samples),
     run length (s), operating gap (m, None: the rig's), sample period (s, None: the rig's), ``quantized``: the
-    16-bit ADC (+-5 V) and DAC (+-10 V) of the default scenario, or (False) range limits only (for small-signal
+    16-bit ADC (+-5 V) and DAC (over the driver input range), or (False) range limits only (for small-signal
     comparisons: the ADC's step, 3.4 um on the McGill sensor, is 3.4 % of a 0.1 mm step)."""
 
     rig: object
@@ -59,10 +58,14 @@ class TwinLoop:
     def sample_period_s(self):
         return self.rig.sample_period_s if self.period_s is None else self.period_s
 
+    def operating_input_V(self):
+        """The driver input u0 (V) holding the ball at the loop's gap."""
+        return MaglevPlant(self.rig).equilibrium(self.gap_m).driver_input_V
+
     def control_limits_V(self):
         """(min, max) of the controller's output u (V): the driver's input range minus the operating input u0."""
         driver = self.rig.driver
-        u0 = MaglevPlant(self.rig).equilibrium(self.gap_m).driver_input_V
+        u0 = self.operating_input_V()
         unit = "A" if driver.mode == "current" else "V"
         low, high = (driver.input_for(getattr(driver, f"output_{end}_{unit}")) for end in ("min", "max"))
         return float(low - u0), float(high - u0)
@@ -89,7 +92,8 @@ def twin_step_scenario(loop, controller, prefilter=None):
     bits = 16 if loop.quantized else 0
     if loop.rig.sensor is not None:
         data["sensor"]["adc_bits"] = bits
-    data["dac"] = {"min_V": DAC_RANGE_V[0], "max_V": DAC_RANGE_V[1], "bits": bits}
+    u0 = loop.operating_input_V()
+    data["dac"] = {"min_V": u0 + low, "max_V": u0 + high, "bits": bits}
     return scenario_from_dict(data, source=f"{OWNER} ({loop.rig.name})", rig=loop.rig)
 
 

@@ -20,9 +20,15 @@ from maglab.lti.text import to_expression
 from maglab.plant import linearize
 from maglab.plotting import figure_bytes
 from maglab.report import figures
+from maglab.report.bound import ratios_to_bound, report_bound
 from maglab.report.designs import BAND, report_designs
 from maglab.report.reproduce import reproduction_rows
-from maglab.report.twin import controller_expression, disturbance_force_N, twin_runs, twin_step_metrics
+from maglab.report.twin import (
+    controller_expression,
+    disturbance_force_N,
+    twin_runs,
+    twin_step_metrics,
+)
 from maglab.rig.summary import rig_summary
 
 OVERSHOOT_DEFINITION = ("overshoot = 100 (y_peak - y_final)/|y_final| (%) and settling in the band around y_final of "
@@ -145,6 +151,10 @@ def run_report(lab=None, progress=lambda message: None, reproduce=True):
                        + " ".join(notes.values()))
     sampled = _discretization(designs, plant, rig.sample_period_s, progress)
     runs, scenarios = twin_runs(rig, designs, sampled, progress, lab.step_m)
+    twin_step = {name: twin_step_metrics(kinds["step"], rig.z0_m, lab.specs.settling_band)
+                 for name, kinds in runs.items()}
+    bound, bound_figs = report_bound(rig, lab.step_m, lab.specs.settling_band, progress)
+    bound["ratio_to_bound"] = ratios_to_bound(bound, twin_step)
     reproduction = None
     if reproduce:
         progress("reproduce the sources' numbers")
@@ -161,7 +171,7 @@ def run_report(lab=None, progress=lambda message: None, reproduce=True):
                       figures.twin_png(runs, "step", reference=(step_time_s, rig.z0_m, lab.step_m))),
         "twin_disturbance": (f"Digital twin: {force_N * 1e3:.3g} mN force step (10 % of the ball's weight)",
                              figures.twin_png(runs, "disturbance")),
-    }
+    } | bound_figs
     data = {
         "lab_source": lab.source,
         "lab": lab.to_dict(),
@@ -184,8 +194,8 @@ def run_report(lab=None, progress=lambda message: None, reproduce=True):
         "discretization": sampled,
         "twin": {name: {kind: run.metrics.to_dict() | {"warnings": list(run.warnings), "compiled": run.compiled}
                         for kind, run in kinds.items()} for name, kinds in runs.items()},
-        "twin_step": {name: twin_step_metrics(kinds["step"], rig.z0_m, lab.specs.settling_band)
-                      for name, kinds in runs.items()},
+        "twin_step": twin_step,
+        "bound": bound,
         "scenarios": scenarios,
         "reproduction": reproduction,
     }

@@ -265,7 +265,9 @@ def _twin_metric(data, n, key, scale, unit):
 def _twin_section(data, figures):
     twin, sampled, settings = data["twin"], data["discretization"], data["settings"]
     step_mm = settings["step_m"] * 1e3
+    ratios = data["bound"]["ratio_to_bound"]
     step_rows = tuple((n, _twin_metric(data, n, "settling_time_s", 1e3, " ms"),
+                       fmt(ratios[n], 3, unit=" x"),
                        fmt(sampled[n]["settling_time_s"], scale=1e3, unit=" ms"),
                        _twin_metric(data, n, "overshoot_pct", 1.0, " %"), fmt(sampled[n]["overshoot_pct"], unit=" %"),
                        fmt(r["step"]["static_error_m"], scale=1e6, unit=" um"),
@@ -295,15 +297,27 @@ def _twin_section(data, figures):
             "the sampled linear loop's prediction; 'n/a' says why the twin has no such number.")
     lost = [twin_cause(n, r["step"], settings) for n, r in twin.items() if data["twin_step"][n]["reason"]]
     warning = (Warn("On the twin, these step runs are not responses: " + " ".join(lost)),) if lost else ()
-    return Section("Digital twin", warning + (text,),
+    return Section("Digital twin", warning + (text, _bound_text(data["bound"])),
                    (Table(f"{step_mm:g} mm step on the twin vs the linear prediction",
-                          ("design", "settling (twin)", "settling (sampled linear)", "overshoot (twin)",
+                          ("design", "settling (twin)", "twin settling / bound", "settling (sampled linear)",
+                           "overshoot (twin)",
                            "overshoot (sampled linear)", "static error", "peak controller output u",
                            "saturated: DAC / driver", "levitated at the end"), step_rows),
                     Table("Force-step disturbance", ("design", "peak gap deviation", "static error",
                                                      "peak controller output u", "levitated at the end"),
                           dist_rows)),
-                   (figures["twin_step"], figures["twin_disturbance"]))
+                   tuple(figures[name] for name in ("twin_step", "twin_disturbance", "bound") if name in figures))
+
+
+def _bound_text(bound):
+    """The minimum-time bound in one paragraph (or why the report has none)."""
+    if bound["minimum_time_s"] is None:
+        return Warn(f"No minimum-time bound on this rig: {bound['reason']}")
+    return (f"Minimum-time bound (maglab bound): no controller can settle this {bound['step_m'] * 1e3:g} mm step "
+            f"into the {bound['band'] * 100:g} % band faster than {bound['minimum_time_s'] * 1e3:.4g} ms on the "
+            f"nonlinear model with the driver's limits and the input held per {bound['period_s'] * 1e3:g} ms "
+            "sample (full state known, no sensor lag, no computation delay). 'Twin settling / bound' is each "
+            "design's twin settling time divided by it.")
 
 
 def _reproduction_section(data, figures):
