@@ -28,7 +28,9 @@ from maglab.design.thesis import thesis_controller_zpk
 from maglab.discrete import discretize
 from maglab.discrete.loop import analyze_discrete_loop
 from maglab.errors import MaglabError
-from maglab.judge import TwinLoop, judged_model_following, twin_judge, twin_step
+from maglab.design.feedback_linearization import FeedbackLinearizingController
+from maglab.judge import TwinLoop, judged_model_following, trajectory_step, twin_judge, twin_step, twin_step_scenario
+from maglab.sim.nonlinear_loop import simulate_nonlinear
 from maglab.plant import linearize
 from maglab.rig import load_rig
 
@@ -36,6 +38,8 @@ STEP_M = 0.001
 CONFIGS = [(T, bw, d) for T in (0.01, 0.0066) for bw in (100.0, 30.0) for d in (0, 1)]
 THESIS_MEASURED = {"Method B (H 8.2, measured)": 0.060, "PID (H 8.2, measured)": 0.650}
 PLACEMENT_BANDWIDTHS = (20.0, 30.0, 40.0, 60.0)
+INPUT_FRACTIONS = (0.6, 0.8, 0.9)           # 2-DOF: share of the driver range the planned move may use
+FL_SETTLING_S = (0.06, 0.1, 0.15)           # feedback linearization: the chain's settling times tried
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -61,6 +65,44 @@ def row_of(name, design, loop, plant, period, bandwidth, delay, twin=None):
             "static_error": twin["steady_state_error"], "peak_u_V": twin["peak_voltage_per_mm_V"],
             "peak_coil_V": twin["peak_coil_voltage_V"], "saturation_s": twin["driver_saturation_s"],
             "pm_deg": pm, "ms_db": ms, "controller": design.expression}
+
+
+def trajectory_row(design, loop, plant, period, bandwidth, delay):
+    """The margins loop tracking a planned move fed forward (maglab.judge.trajectory_step), the best of
+    INPUT_FRACTIONS of the driver range by twin settling with overshoot <= 2 %."""
+    best = None
+    for fraction in INPUT_FRACTIONS:
+        twin = trajectory_step(loop, design, input_fraction=fraction)
+        key = (twin["overshoot_pct"] is None or twin["overshoot_pct"] > 2.0, twin["settling_time_s"] or np.inf)
+        if best is None or key < best[0]:
+            best = (key, fraction, twin)
+    _, fraction, twin = best
+    return row_of(f"Method B sampled-data + planned move fed forward (2-DOF, {fraction:g} of the range)", design,
+                  loop, plant, period, bandwidth, delay, twin)
+
+
+def feedback_linearization_row(loop):
+    """The feedback-linearizing controller (annex II) on the twin: the fastest chain settling of FL_SETTLING_S
+    with overshoot <= 2 %; a nonlinear law, so no PM or Ms."""
+    best = None
+    scenario = twin_step_scenario(loop, thesis_controller_zpk("4.88"))  # its [controller] is not used
+    for settling in FL_SETTLING_S:
+        try:
+            controller = FeedbackLinearizingController(loop.rig, settling, period_s=loop.sample_period_s)
+            m = simulate_nonlinear(scenario, controller).metrics
+        except MaglabError:
+            continue
+        row = {"design": f"feedback linearization (annex II, chain settling {settling * 1e3:g} ms)",
+               "settling_s": m.settling_time_2pct_s if m.levitated else None,
+               "overshoot_pct": m.overshoot_pct if m.levitated else None,
+               "static_error": None if m.final_gap_m is None else
+               abs(loop.gap_m + loop.step_m - m.final_gap_m) / abs(loop.step_m),
+               "peak_u_V": m.peak_control_V / abs(loop.step_m * 1e3), "peak_coil_V": m.peak_coil_voltage_V,
+               "saturation_s": m.driver_saturation_s, "pm_deg": None, "ms_db": None, "controller": "nonlinear"}
+        key = (row["overshoot_pct"] is None or row["overshoot_pct"] > 2.0, row["settling_s"] or np.inf)
+        if best is None or key < best[0]:
+            best = (key, row)
+    return best[1] if best else {"design": "feedback linearization (annex II)", "refused": "no chain design"}
 
 
 def race_config(rig, plant, period, bandwidth, delay):
@@ -89,6 +131,10 @@ def race_config(rig, plant, period, bandwidth, delay):
             rows.append(row_of(name, design, loop, plant, period, bandwidth, delay, twin))
         except MaglabError as error:
             rows.append({"design": name, "refused": str(error)[:80]})
+            continue
+        if kind == "bmethod-i":
+            rows.append(trajectory_row(base.design, loop, plant, period, bandwidth, delay))
+    rows.append(feedback_linearization_row(loop))
     best = None
     for w in PLACEMENT_BANDWIDTHS:
         try:
@@ -139,10 +185,14 @@ def markdown(results, bounds, seconds):
              "reference prefilter and the twin as the judge (PD and lead/lag have no integrator: their specs omit "
              "the static error, which is reported). Method B sampled-data / w-plane: `auto_design` "
              "(`bmethod-i` / `bmethod-w`) for the margins, then the model-following reference filter picked on "
-             "the twin (`maglab.judge.judged_model_following`). Pole placement: `pole_placement` (RST, "
+             "the twin (`maglab.judge.judged_model_following`). 2-DOF: the same `bmethod-i` loop tracking a planned "
+             "move fed forward (`maglab.judge.trajectory_step`: the minimum-time move of the rig with 0.6, 0.8 or "
+             "0.9 of the driver's range around u0, the rest left to the feedback; its PM/Ms are the loop's). "
+             "Pole placement: `pole_placement` (RST, "
              "damping 1, the others at z = 0), the best of 20-60 rad/s on the twin. The H 4.88 controller is the "
              "thesis' Method B designed in continuous time, Tustin at the period. Feedback linearization: "
-             "another helper's; no column.", "",
+             "`FeedbackLinearizingController` (annex II, the chain's settling 60, 100 or 150 ms, the best on the "
+             "twin; a nonlinear law: no PM or Ms).", "",
              "Metrics are the twin's (true gap, 2 % band of the step, from the step; static error against the "
              "commanded gap after 1 s); PM/Ms are the sampled loop's (with the sensor lag and delay); "
              "x bound = twin settling / `minimum_time_bound(rig, 1 mm, period_s, delay_samples)`. The thesis' "

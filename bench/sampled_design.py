@@ -23,7 +23,7 @@ import numpy as np
 from maglab.bound import minimum_time_bound
 from maglab.design.auto import auto_design
 from maglab.design.specs import Specs
-from maglab.judge import TwinLoop, judged_model_following, twin_judge, twin_step
+from maglab.judge import TwinLoop, judged_model_following, trajectory_step, twin_judge, twin_step
 from maglab.plant import linearize
 from maglab.rig import load_rig
 
@@ -33,6 +33,7 @@ LIMITS = {"settling_time_s": 0.060, "overshoot_pct": 2.0, "steady_state_error": 
 BOUND_RATIO = 1.5
 FILTER_GAP_OFFSETS = (-2.0, -1.5, -1.25, -1.0, -0.75, -0.5, -0.25)  # the filter's plant at z0 + offset * step
 MODEL_BANDWIDTHS_RAD_S = (160.0, 180.0, 200.0, 220.0, 260.0, 300.0)
+INPUT_FRACTIONS = (0.6, 0.8, 0.9)   # route C: share of the driver's range the planned move may use
 
 
 def misses(row, bound_s):
@@ -103,6 +104,21 @@ def main():
                              generations=60)
         row = describe(result.design, loop, f"B: one search judged on the twin, specs {name}", "bmethod-i")
         row.update(pm_deg=result.sampled.frequency.phase_margin_deg, ms_db=result.sampled.frequency.Ms_db)
+        row["misses"] = misses(row, bound_s)
+        rows.append(row)
+
+    # Route C: two degrees of freedom: route A's margins loop tracks a planned move (the minimum-time move of the
+    # rig with input_fraction of the driver's range around u0, the rest left to the feedback) fed forward
+    base = auto_design("bmethod-i", plant, loop_specs, seed=0, generations=60)
+    for fraction in INPUT_FRACTIONS:
+        twin = trajectory_step(loop, base.design, input_fraction=fraction)
+        row = {"route": f"C: margins loop (seed 0) + planned move fed forward ({fraction:g} of the driver range)",
+               "kind": "bmethod-i + trajectory", "controller": base.design.expression, "prefilter": None,
+               "twin_settling_s": twin["settling_time_s"], "twin_overshoot_pct": twin["overshoot_pct"],
+               "twin_static_error": twin["steady_state_error"],
+               "peak_voltage_per_mm_V": twin["peak_voltage_per_mm_V"], "peak_coil_voltage_V": twin["peak_coil_voltage_V"],
+               "driver_saturation_s": twin["driver_saturation_s"], "planned_move_s": twin["move_time_s"],
+               "pm_deg": base.sampled.frequency.phase_margin_deg, "ms_db": base.sampled.frequency.Ms_db}
         row["misses"] = misses(row, bound_s)
         rows.append(row)
 

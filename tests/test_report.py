@@ -85,7 +85,7 @@ def test_report_html_is_self_contained_with_every_figure(report_dir):
     html = (report_dir / "report.html").read_text(encoding="utf-8")
     parser = _parse(html)
     figures = sorted(p.stem for p in (report_dir / "figures").glob("*.png"))
-    assert figures == ["bode_controllers", "nyquist", "step_linear", "twin_disturbance", "twin_step"]
+    assert figures == ["bode_controllers", "bound", "nyquist", "step_linear", "twin_disturbance", "twin_step"]
     assert len(parser.images) == len(figures)
     for src in parser.images:
         assert src.startswith("data:image/png;base64,")
@@ -153,6 +153,24 @@ def test_report_numbers_equal_maglab_simulate(report_dir, capsys):
         mine = data["twin"][name]["step"]
         for key in ("settling_time_2pct_s", "overshoot_pct", "static_error_m", "peak_coil_voltage_V"):
             assert simulated[key] == pytest.approx(mine[key], rel=1e-9, abs=1e-12), (name, key)
+
+
+def test_report_keeps_the_bound_and_each_design_as_a_ratio_to_it(report_dir):
+    """report.json's bound is `maglab bound` on the rig at its period for the lab's step; no design beats it, and
+    each design's ratio is its twin settling over the bound (also printed on the page)."""
+    data = json.loads((report_dir / "report.json").read_text())
+    bound = data["bound"]
+    assert bound["period_s"] == data["settings"]["sample_period_s"] and bound["step_m"] == data["settings"]["step_m"]
+    assert bound["band"] == data["settings"]["settling_band"] and bound["solver_status"] == "Solve_Succeeded"
+    minimum = bound["minimum_time_s"]
+    assert 0.0 < minimum < 0.1
+    text = " ".join(_parse((report_dir / "report.html").read_text(encoding="utf-8")).text)
+    assert f"{minimum * 1e3:.4g} ms" in text
+    for name, step in data["twin_step"].items():
+        assert step["settling_time_s"] > minimum, name
+        ratio = bound["ratio_to_bound"][name]
+        assert ratio == pytest.approx(step["settling_time_s"] / minimum, rel=1e-12)
+        assert f"{ratio:.3g} x" in text
 
 
 def test_report_runs_on_a_current_driven_rig_without_sensor_calibration():

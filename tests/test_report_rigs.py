@@ -58,6 +58,18 @@ def test_report_runs_to_the_end_and_writes_every_file(reports, name, tmp_path):
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_report_has_the_rigs_own_minimum_time_bound_below_every_design(reports, name):
+    data = reports[name].data
+    bound = data["bound"]
+    assert bound["minimum_time_s"] is not None, bound["reason"]
+    assert bound["period_s"] == load_rig(RIGS / f"{name}.toml").sample_period_s
+    for design, step in data["twin_step"].items():
+        if step["settling_time_s"] is not None:
+            assert step["settling_time_s"] > bound["minimum_time_s"], design
+            assert bound["ratio_to_bound"][design] > 1.0
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_report_poles_are_the_hand_derived_ones(reports, name):
     poles = [p if not isinstance(p, dict) else p["re"] for p in reports[name].data["linear_model"]["poles"]]
     _, hand, gain = HAND[name]()

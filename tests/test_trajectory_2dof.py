@@ -3,7 +3,7 @@ design's sampled loop correcting it. On the McGill twin at its 10 ms and on a ri
 at 1 ms), the 2-DOF step is never faster than the rig's minimum-time bound, lands within 1.5x of it, and the
 feedback loop keeps the margins it was designed with."""
 
-import warnings
+import json
 
 import numpy as np
 import pytest
@@ -11,60 +11,73 @@ from scipy.integrate import solve_ivp
 
 from maglab.bound import BoundError, minimum_time_bound, reference_trajectory
 from maglab.bound.trajectory import _lagged_at_samples, shrunk_driver_rig
-from maglab.design.auto import auto_design
-from maglab.design.specs import Specs
-from maglab.judge import TwinLoop, trajectory_step, twin_step
-from maglab.plant import MaglevPlant, linearize
+from maglab.cli.main import main
+from maglab.judge import TwinLoop
+from maglab.judge.trajectory import track_step
+from maglab.plant import MaglevPlant
 from maglab.rig import load_rig
 from tests.conftest import RIGS_DIR
 
 STEP_M = 0.001
 
 
-def _loop_design(rig, sensor_bandwidth_Hz):
-    """Method B with integral action on the sampled loop at the rig's period: PM >= 35 deg, Ms <= 6 dB."""
-    loop = TwinLoop(rig, STEP_M, sensor_bandwidth_Hz=sensor_bandwidth_Hz)
-    low, high = loop.control_limits_V()
-    specs = Specs(pm_min_deg=35.05, ms_max_db=5.98, steady_state_error=0.0, period_s=rig.sample_period_s,
-                  sensor_bandwidth_Hz=sensor_bandwidth_Hz, peak_voltage_per_mm_V=min(-low, high))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        result = auto_design("bmethod-i", linearize(rig, rig.z0_m).tf, specs, seed=0, generations=40)
-    return loop, result
-
-
 @pytest.fixture(scope="module", params=["mcgill-2015", "inteco-mls"])
 def case(request):
+    """(rig, TrackedStep, the rig's bound): Method B with integral action designed on the sampled loop at the
+    rig's period (PM >= 35 deg, Ms <= 6 dB), the planned move with 0.8 of the driver's range."""
     rig = load_rig(request.param if request.param == "mcgill-2015" else RIGS_DIR / f"{request.param}.toml")
-    loop, result = _loop_design(rig, 100.0 if request.param == "mcgill-2015" else None)
-    bound = minimum_time_bound(rig, STEP_M)
-    return rig, loop, result, bound, trajectory_step(loop, result.design)
+    tracked = track_step(rig, STEP_M, sensor_bandwidth_Hz=100.0 if request.param == "mcgill-2015" else None)
+    return rig, tracked, minimum_time_bound(rig, STEP_M)
 
 
 def test_the_2dof_step_is_within_1_5x_of_the_bound_and_never_below_it(case):
-    rig, loop, result, bound, step = case
+    rig, tracked, bound = case
+    step = tracked.tracked
     assert step["levitated"]
+    assert tracked.bound_s == bound.minimum_time_s
     assert bound.minimum_time_s < step["settling_time_s"] <= 1.5 * bound.minimum_time_s, rig.name
     assert step["overshoot_pct"] <= 2.0
     # no static error: the final gap is the target within 1.7 um, half the McGill ADC's 3.4 um step
     assert step["steady_state_error"] * STEP_M <= 1.7e-6
     # the same loop without the feedforward is much slower: the move, not the loop, makes the speed
-    alone = twin_step(loop, result.design.controller)
-    assert alone["settling_time_s"] is None or alone["settling_time_s"] > 2.0 * step["settling_time_s"]
+    alone = tracked.loop_alone["settling_time_s"]
+    assert alone is None or alone > 2.0 * step["settling_time_s"]
 
 
 def test_the_feedback_loop_keeps_its_designed_margins(case):
-    _, _, result, _, _ = case
-    assert result.sampled.frequency.phase_margin_deg >= 35.0
-    assert result.sampled.frequency.Ms_db <= 6.0
+    _, tracked, _ = case
+    assert tracked.loop.meets
+    assert tracked.loop.sampled.frequency.phase_margin_deg >= 35.0
+    assert tracked.loop.sampled.frequency.Ms_db <= 6.0
 
 
 def test_the_command_stays_inside_the_driver_range(case):
-    rig, loop, _, _, step = case
-    u = step["result"].series["driver_input_V"]
+    rig, tracked, _ = case
+    loop = TwinLoop(rig, STEP_M)
+    u = tracked.tracked["result"].series["driver_input_V"]
     u0 = loop.operating_input_V()
     low, high = loop.control_limits_V()
     assert np.all(u >= u0 + low - 1e-9) and np.all(u <= u0 + high + 1e-9)
+
+
+def test_maglab_track_prints_the_same_step_and_writes_its_plot(case, capsys, tmp_path):
+    rig, tracked, _ = case
+    if rig.name != "inteco-mls":
+        pytest.skip("one CLI run is enough (the INTECO rig, not bundled)")
+    plot = tmp_path / "track.png"
+    assert main(["track", "--rig", str(RIGS_DIR / "inteco-mls.toml"), "--json", "--plot", str(plot)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["tracked"]["settling_time_s"] == pytest.approx(tracked.tracked["settling_time_s"], rel=1e-12)
+    assert printed["ratio_to_bound"] == pytest.approx(tracked.ratio_to_bound, rel=1e-12)
+    assert printed["loop"]["meets"] and plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("argv, field", [(["--input-fraction", "0"], "--input-fraction"),
+                                         (["--plot", "x.pdf"], "--plot"), (["--step", "0.05"], "step_m")])
+def test_maglab_track_bad_input_is_one_line(capsys, tmp_path, argv, field):
+    assert main(["track", *argv]) == 2
+    err = capsys.readouterr().err
+    assert field in err and err.count("\n") == 1 and "Traceback" not in err
 
 
 def test_the_plan_uses_only_its_share_of_the_driver_range():

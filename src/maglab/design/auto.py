@@ -42,6 +42,7 @@ from maglab.validate import check_choice, check_int
 
 KINDS = ("pd", "pid", "lead", "bmethod")                      # the classic designers (the report's and CLI's set)
 ALL_KINDS = KINDS + ("bmethod-i", "bmethod-w")                # also accepted by auto_design
+INTEGRAL_KINDS = ("pid", "bmethod-i", "bmethod-w")          # the kinds with integral action (no static error)
 W_PLANE_KINDS = ("bmethod-w",)  # designed on the w-plane image of the sampled plant (maglab.design.wplane)
 OWNER = "auto_design"
 POOR_PM_DEG = 30.0

@@ -9,11 +9,16 @@ to the driver's input range (the DAC clips the same way).
 """
 
 import warnings
+from dataclasses import dataclass
 
+from maglab.bound.minimum_time import minimum_time_bound
 from maglab.bound.trajectory import reference_trajectory
+from maglab.design.auto import INTEGRAL_KINDS, auto_design
+from maglab.design.specs import Specs
 from maglab.discrete import DifferenceEquationRunner, discretize
 from maglab.discrete.sampling import SamplingRuleWarning
-from maglab.judge.twin import twin_step_scenario
+from maglab.judge.twin import TwinLoop, twin_step, twin_step_scenario
+from maglab.plant import linearize
 from maglab.sim.nonlinear_loop import simulate_nonlinear
 
 TRAJECTORY_BAND = 0.002   # the planned move ends within 0.2 % of the step: near the target, little ringing
@@ -85,3 +90,55 @@ def _sensor_bandwidth_Hz(loop):
     sensor = loop.rig.sensor
     bandwidth = None if sensor is None else getattr(sensor, "bandwidth_Hz", None)
     return bandwidth or None
+
+
+@dataclass(frozen=True)
+class TrackedStep:
+    """A 2-DOF step and what it is compared with (SI units): the feedback loop (an AutoDesign on the sampled loop),
+    the planned move, the twin step with and without the move fed forward, and the rig's minimum-time bound."""
+
+    rig_name: str
+    step_m: float
+    period_s: float
+    input_fraction: float
+    loop: object
+    trajectory: object
+    tracked: dict
+    loop_alone: dict
+    bound_s: float
+
+    @property
+    def ratio_to_bound(self):
+        settling = self.tracked["settling_time_s"]
+        return None if settling is None else settling / self.bound_s
+
+    def to_dict(self):
+        def metrics(step):
+            return {key: value for key, value in step.items() if key not in ("result", "trajectory")}
+        return {"rig": self.rig_name, "step_m": self.step_m, "period_s": self.period_s,
+                "input_fraction": self.input_fraction, "loop": self.loop.to_dict(),
+                "planned_move": self.trajectory.to_dict(), "tracked": metrics(self.tracked),
+                "loop_alone": metrics(self.loop_alone), "bound_minimum_time_s": self.bound_s,
+                "ratio_to_bound": self.ratio_to_bound}
+
+
+def track_step(rig, step_m, *, kind="bmethod-i", input_fraction=0.8, sensor_bandwidth_Hz=None, pm_min_deg=35.0,
+               ms_max_db=6.0, seed=0):
+    """Design ``kind``'s loop on the sampled loop of ``rig`` (PM >= ``pm_min_deg``, Ms <= ``ms_max_db``, no static
+    error for a kind with integral action, the driver's headroom), then run a ``step_m`` (m) step on the twin
+    with and without the planned move fed forward, beside the rig's minimum-time bound (all at its period)."""
+    plant = linearize(rig, rig.z0_m).tf
+    loop = TwinLoop(rig, step_m, sensor_bandwidth_Hz=sensor_bandwidth_Hz)
+    low, high = loop.control_limits_V()
+    specs = Specs(pm_min_deg=pm_min_deg, ms_max_db=ms_max_db, period_s=rig.sample_period_s,
+                  sensor_bandwidth_Hz=sensor_bandwidth_Hz, peak_voltage_per_mm_V=min(-low, high),
+                  steady_state_error=0.0 if kind in INTEGRAL_KINDS else None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SamplingRuleWarning)
+        designed = auto_design(kind, plant, specs, seed=seed)
+    tracked = trajectory_step(loop, designed.design, input_fraction=input_fraction)
+    alone = twin_step(loop, designed.design.controller)
+    bound = minimum_time_bound(rig, step_m, z0_m=loop.gap_m)
+    return TrackedStep(rig_name=rig.name, step_m=float(step_m), period_s=rig.sample_period_s,
+                       input_fraction=float(input_fraction), loop=designed, trajectory=tracked["trajectory"],
+                       tracked=tracked, loop_alone=alone, bound_s=bound.minimum_time_s)
