@@ -30,6 +30,7 @@ from maglab.discrete.loop import analyze_discrete_loop
 from maglab.errors import MaglabError
 from maglab.design.feedback_linearization import FeedbackLinearizingController
 from maglab.judge import TwinLoop, judged_model_following, trajectory_step, twin_judge, twin_step, twin_step_scenario
+from maglab.judge.twin import judged_metrics
 from maglab.sim.nonlinear_loop import simulate_nonlinear
 from maglab.plant import linearize
 from maglab.rig import load_rig
@@ -89,16 +90,14 @@ def feedback_linearization_row(loop):
     for settling in FL_SETTLING_S:
         try:
             controller = FeedbackLinearizingController(loop.rig, settling, period_s=loop.sample_period_s)
-            m = simulate_nonlinear(scenario, controller).metrics
+            twin = judged_metrics(loop, simulate_nonlinear(scenario, controller))
         except MaglabError:
             continue
         row = {"design": f"feedback linearization (annex II, chain settling {settling * 1e3:g} ms)",
-               "settling_s": m.settling_time_2pct_s if m.levitated else None,
-               "overshoot_pct": m.overshoot_pct if m.levitated else None,
-               "static_error": None if m.final_gap_m is None else
-               abs(loop.gap_m + loop.step_m - m.final_gap_m) / abs(loop.step_m),
-               "peak_u_V": m.peak_control_V / abs(loop.step_m * 1e3), "peak_coil_V": m.peak_coil_voltage_V,
-               "saturation_s": m.driver_saturation_s, "pm_deg": None, "ms_db": None, "controller": "nonlinear"}
+               "settling_s": twin["settling_time_s"], "overshoot_pct": twin["overshoot_pct"],
+               "static_error": twin["steady_state_error"], "peak_u_V": twin["peak_voltage_per_mm_V"],
+               "peak_coil_V": twin["peak_coil_voltage_V"], "saturation_s": twin["driver_saturation_s"],
+               "pm_deg": None, "ms_db": None, "controller": "nonlinear"}
         key = (row["overshoot_pct"] is None or row["overshoot_pct"] > 2.0, row["settling_s"] or np.inf)
         if best is None or key < best[0]:
             best = (key, row)

@@ -17,7 +17,7 @@ from maglab.design.auto import INTEGRAL_KINDS, auto_design
 from maglab.design.specs import Specs
 from maglab.discrete import DifferenceEquationRunner, discretize
 from maglab.discrete.sampling import SamplingRuleWarning
-from maglab.judge.twin import TwinLoop, twin_step, twin_step_scenario
+from maglab.judge.twin import TwinLoop, judged_metrics, twin_step, twin_step_scenario
 from maglab.plant import linearize
 from maglab.sim.nonlinear_loop import simulate_nonlinear
 
@@ -72,15 +72,8 @@ def trajectory_step(loop, design, *, input_fraction=0.8, trajectory_band=TRAJECT
     u0 = loop.operating_input_V()
     low, high = loop.control_limits_V()
     controller = TrajectoryController(trajectory, deq, u0, (u0 + low, u0 + high))
-    result = simulate_nonlinear(scenario, controller, rig=rig)
-    m = result.metrics
-    static = None if m.final_gap_m is None else abs(loop.gap_m + loop.step_m - m.final_gap_m) / abs(loop.step_m)
-    return {"settling_time_s": m.settling_time_2pct_s if m.levitated else None,
-            "overshoot_pct": m.overshoot_pct if m.levitated else None, "steady_state_error": static,
-            "peak_voltage_per_mm_V": m.peak_control_V / abs(loop.step_m * 1e3),
-            "peak_coil_voltage_V": m.peak_coil_voltage_V, "driver_saturation_s": m.driver_saturation_s,
-            "levitated": m.levitated, "move_time_s": trajectory.move_time_s, "trajectory": trajectory,
-            "result": result}
+    step = judged_metrics(loop, simulate_nonlinear(scenario, controller, rig=rig))
+    return step | {"move_time_s": trajectory.move_time_s, "trajectory": trajectory}
 
 
 def _sensor_bandwidth_Hz(loop):

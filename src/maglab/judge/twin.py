@@ -110,6 +110,11 @@ def twin_step(loop, controller, prefilter=None):
     with warnings.catch_warnings():  # designs on the sampled loop break the continuous-design sampling rule freely
         warnings.simplefilter("ignore", SamplingRuleWarning)
         result = simulate(twin_step_scenario(loop, controller, prefilter))
+    return judged_metrics(loop, result)
+
+
+def judged_metrics(loop, result):
+    """:func:`twin_step`'s dict of a twin run (a SimulationResult) of ``loop``'s step."""
     m = result.metrics
     # against the commanded gap (the twin's own static error is against the reference after the prefilter,
     # which a reference filter with slow modes has not finished shaping)
