@@ -39,6 +39,7 @@ STEP_M = 0.001
 CONFIGS = [(T, bw, d) for T in (0.01, 0.0066) for bw in (100.0, 30.0) for d in (0, 1)]
 THESIS_MEASURED = {"Method B (H 8.2, measured)": 0.060, "PID (H 8.2, measured)": 0.650}
 PLACEMENT_BANDWIDTHS = (20.0, 30.0, 40.0, 60.0)
+TRAJECTORY_NAME = "Method B sampled-data + planned move fed forward"
 INPUT_FRACTIONS = (0.6, 0.8, 0.9)           # 2-DOF: share of the driver range the planned move may use
 FL_SETTLING_S = (0.06, 0.1, 0.15)           # feedback linearization: the chain's settling times tried
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,7 +79,7 @@ def trajectory_row(design, loop, plant, period, bandwidth, delay):
         if best is None or key < best[0]:
             best = (key, fraction, twin)
     _, fraction, twin = best
-    return row_of(f"Method B sampled-data + planned move fed forward (2-DOF, {fraction:g} of the range)", design,
+    return row_of(f"{TRAJECTORY_NAME} (2-DOF, {fraction:g} of the range)", design,
                   loop, plant, period, bandwidth, delay, twin)
 
 
@@ -148,6 +149,12 @@ def race_config(rig, plant, period, bandwidth, delay):
     return rows
 
 
+def bound_of(row, bounds, period, delay):
+    """The bound a row is measured against: a planned move fed forward does not wait for a measurement (the
+    delay is the sensor's), so its bound is the no-delay one; every other design's is the configuration's."""
+    return bounds[(period, 0 if row["design"].startswith(TRAJECTORY_NAME) else delay)]
+
+
 def fmt(value, scale=1.0, digits=1):
     return "-" if value is None else f"{value * scale:.{digits}f}"
 
@@ -168,7 +175,8 @@ def winners(results, bounds):
             continue
         best = min(ok, key=lambda r: r["settling_s"])
         lines.append(head + f"{best['design']}, {best['settling_s'] * 1e3:.1f} ms "
-                     f"({best['settling_s'] / bounds[(period, delay)]:.2f}x the bound), PM {fmt(best['pm_deg'])} deg, "
+                     f"({best['settling_s'] / bound_of(best, bounds, period, delay):.2f}x the bound), "
+                     f"PM {fmt(best['pm_deg'])} deg, "
                      f"Ms {fmt(best['ms_db'], 1, 2)} dB")
     return lines + [""]
 
@@ -194,7 +202,9 @@ def markdown(results, bounds, seconds):
              "twin; a nonlinear law: no PM or Ms).", "",
              "Metrics are the twin's (true gap, 2 % band of the step, from the step; static error against the "
              "commanded gap after 1 s); PM/Ms are the sampled loop's (with the sensor lag and delay); "
-             "x bound = twin settling / `minimum_time_bound(rig, 1 mm, period_s, delay_samples)`. The thesis' "
+             "x bound = twin settling / `minimum_time_bound(rig, 1 mm, period_s, delay_samples)`, except for the "
+             "2-DOF rows: their planned input does not wait for a measurement (the delay here is the sensor's), "
+             "so they are measured against the no-delay bound. The thesis' "
              "measured results (H 8.2): Method B 60 ms (6.6 to 10 ms sampling, no overshoot), PID 650 ms "
              "(46 % overshoot).", ""]
     lines += winners(results, bounds)
@@ -208,7 +218,7 @@ def markdown(results, bounds, seconds):
             if "refused" in r:
                 lines.append(f"| {r['design']} | refused: {r['refused']} | | | | | | | |")
                 continue
-            ratio = None if r["settling_s"] is None else r["settling_s"] / bound
+            ratio = None if r["settling_s"] is None else r["settling_s"] / bound_of(r, bounds, period, delay)
             lines.append(f"| {r['design']} | {fmt(r['settling_s'], 1e3)} | {fmt(r['overshoot_pct'], 1, 2)} | "
                          f"{fmt(r['static_error'], 100, 3)} | {fmt(r['peak_u_V'], 1, 3)} | "
                          f"{fmt(r['peak_coil_V'], 1, 1)} | {fmt(r['pm_deg'])} | {fmt(r['ms_db'], 1, 2)} | "

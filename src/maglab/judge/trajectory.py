@@ -118,13 +118,14 @@ class TrackedStep:
 def track_step(rig, step_m, *, kind="bmethod-i", input_fraction=0.8, sensor_bandwidth_Hz=None, pm_min_deg=35.0,
                ms_max_db=6.0, seed=0):
     """Design ``kind``'s loop on the sampled loop of ``rig`` (PM >= ``pm_min_deg``, Ms <= ``ms_max_db``, no static
-    error for a kind with integral action, the driver's headroom), then run a ``step_m`` (m) step on the twin
+    error for a kind with integral action, the driver's headroom, the sensor's lag: ``sensor_bandwidth_Hz`` or the
+    rig sensor's), then run a ``step_m`` (m) step on the twin
     with and without the planned move fed forward, beside the rig's minimum-time bound (all at its period)."""
     plant = linearize(rig, rig.z0_m).tf
     loop = TwinLoop(rig, step_m, sensor_bandwidth_Hz=sensor_bandwidth_Hz)
     low, high = loop.control_limits_V()
     specs = Specs(pm_min_deg=pm_min_deg, ms_max_db=ms_max_db, period_s=rig.sample_period_s,
-                  sensor_bandwidth_Hz=sensor_bandwidth_Hz, peak_voltage_per_mm_V=min(-low, high),
+                  sensor_bandwidth_Hz=_sensor_bandwidth_Hz(loop), peak_voltage_per_mm_V=min(-low, high),
                   steady_state_error=0.0 if kind in INTEGRAL_KINDS else None)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SamplingRuleWarning)
