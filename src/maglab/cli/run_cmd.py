@@ -8,6 +8,7 @@ from maglab.cli.common import add_json_flag, emit
 from maglab.rt.emulator import LOOPBACK, serve
 from maglab.rt.faults import FAULT_KINDS
 from maglab.rt.log import FORMATS
+from maglab.rt.serial_backend import MODES, check_serial, serial_options
 from maglab.rt.session import BACKENDS, execute, plan_run
 from maglab.sim.scenario import bundled_scenario_names, load_scenario
 
@@ -40,13 +41,16 @@ def _terminate(signum, frame):
 
 
 def _run(args):
+    serial = serial_options(args.backend, args.port, args.mcu_mode, args.baud)
     scenario = load_scenario(args.scenario)
     plan = plan_run(scenario, duration_s=args.duration, faults=args.fault or (), warmup_cycles=args.warmup,
                     fifo_priority=args.fifo, cpu=args.cpu, lock_memory=args.mlock, spin_us=args.spin_us,
                     watchdog_timeout_s=None if args.watchdog_ms is None else args.watchdog_ms * 1e-3)
+    if serial is not None:
+        check_serial(plan, serial)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        result = execute(plan, args.backend, log_dir=args.log_dir, log_format=args.log_format)
+        result = execute(plan, args.backend, log_dir=args.log_dir, log_format=args.log_format, serial=serial)
     except KeyboardInterrupt:
         sys.stderr.write("maglab: interrupted: coil off (safe command written), logs flushed\n")
         return 130
@@ -82,7 +86,12 @@ def register(subparsers):
     _add_common(parser)
     parser.add_argument("--backend", choices=BACKENDS, default="dry",
                         help="dry: the twin in simulated time; emulator: the twin in real time in another "
-                             "process over UDP on 127.0.0.1")
+                             "process over UDP on 127.0.0.1; serial: a microcontroller running 'maglab firmware'")
+    parser.add_argument("--port", metavar="DEVICE", help="the microcontroller's serial device (--backend serial)")
+    parser.add_argument("--mcu-mode", choices=MODES, default="io",
+                        help="io: the MCU does the I/O, the host the controller; controller: the MCU runs the "
+                             "controller, the host sends the reference and supervises (default io)")
+    parser.add_argument("--baud", type=int, default=1_000_000, help="serial line speed (default 1000000)")
     parser.add_argument("--log-dir", metavar="DIR", help="log folder (default: maglab-runs/SCENARIO-BACKEND-TIME)")
     parser.add_argument("--log-format", choices=FORMATS, default="parquet")
     parser.add_argument("--warmup", type=int, default=100, metavar="N",

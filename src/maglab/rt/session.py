@@ -21,13 +21,14 @@ from maglab.rt.errors import RealTimeError
 from maglab.rt.faults import HOST_KINDS, parse_fault
 from maglab.rt.log import COLUMN, RunLog, read_log
 from maglab.rt.runner import ControlLaw, Loop, RunOptions, timing_statistics
+from maglab.rt.serial_backend import serial_parts
 from maglab.rt.supervisor import SafetyLimits, Supervisor
 from maglab.rt.twin import TwinConfig
 from maglab.sim import kernel as K
 from maglab.sim.metrics import compute_metrics
 from maglab.sim.setup import prepare
 
-BACKENDS = ("dry", "emulator")
+BACKENDS = ("dry", "emulator", "serial")
 GAP_MARGIN_M = 0.001          # the measured gap may lie this far outside the travel before 'range' trips
 TRACKING_MARGIN_M = 0.003     # beyond the largest reference change
 
@@ -108,9 +109,10 @@ def _record(rows, setup):
     return record
 
 
-def execute(plan, backend="dry", log_dir=None, log_format="parquet", clock=None):
+def execute(plan, backend="dry", log_dir=None, log_format="parquet", clock=None, serial=None):
     """Run ``plan`` on ``backend`` ('dry': fake clock, simulated time; 'emulator': real time, UDP, another
-    process), logging into ``log_dir`` (default: a new folder under ./maglab-runs). Returns the result dict."""
+    process; 'serial': a microcontroller, ``serial`` a SerialOptions), logging into ``log_dir`` (default: a new
+    folder under ./maglab-runs). Returns the result dict."""
     if backend not in BACKENDS:
         raise RealTimeError(f"The '--backend' parameter of maglab run must be one of {', '.join(BACKENDS)}. "
                             f"Got {backend!r} instead.")
@@ -124,6 +126,9 @@ def execute(plan, backend="dry", log_dir=None, log_format="parquet", clock=None)
     supervisor = Supervisor(plan.limits, setup.period_s)
     if backend == "dry":   # simulated time by default; a MonotonicClock runs the in-process twin in real time
         io, clock = DryBackend(plan.twin), clock or FakeClock()
+    elif backend == "serial":
+        io, law = serial_parts(plan, serial, law, supervisor)
+        clock = clock or MonotonicClock(int(plan.options.spin_us * 1e3))
     else:
         io = EmulatorBackend(plan.twin, plan.options.cpu)
         clock = clock or MonotonicClock(int(plan.options.spin_us * 1e3))
