@@ -13,8 +13,8 @@ from maglab.validate import check_int, check_real
 
 
 def _render(result):
-    lines = [f"firmware for scenario {result['scenario']}: period {result['period_s'] * 1e3:g} ms, host-silence "
-             f"timeout {result['timeout_s'] * 1e3:g} ms, {result['baud']} baud, signature {result['signature']}"]
+    lines = [(f"firmware for scenario {result['scenario']}: period {result['period_s'] * 1e3:g} ms, host-silence "
+              f"timeout {result['timeout_s'] * 1e3:g} ms, {result['baud']} baud, signature {result['signature']}")]
     lines += [f"wrote {path}" for path in result["written"]]
     lines.append(f"build: make -C {result['out']} host (this machine) | avr (avr-gcc, ATmega328P)")
     return "\n".join(lines)

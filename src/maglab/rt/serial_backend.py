@@ -25,6 +25,7 @@ from maglab.validate import check_int, check_real
 
 MODES = ("io", "controller")
 OPEN_TIMEOUT_S = 5.0
+OPEN_SAMPLES = 20         # samples gathered on open, so the clock offset's minimum is a short latency
 OFFSET_LEAK_NS = 1000     # the MCU-to-host clock offset estimate may rise by this much per sample (clock drift)
 MCU_LATCHED = P.STATUS_HOST_SILENT | P.STATUS_HOST_SAFE
 OWNER = "maglab run --backend serial"
@@ -127,7 +128,7 @@ class SerialBackend:
         self.options = options
         self.supervisor = supervisor
         self.period_s = plan.setup.period_s
-        self.period_ns = int(round(self.period_s * 1e9))
+        self.period_ns = round(self.period_s * 1e9)
         self.reference_m = plan.setup.reference_m
         self.expected_signature = signature(FirmwareDesign.from_plan(plan))
         self.link = LinkFaults(plan.twin.faults)
@@ -143,8 +144,8 @@ class SerialBackend:
             self.inbox.accept(self._port.read(waiting), now_ns)
 
     def open(self, clock):
-        """Open the line, wait for a sample, check the firmware's signature and state; returns the host's first
-        deadline (ns), HOST_PHASE periods after one of the MCU's sample instants."""
+        """Open the line, gather OPEN_SAMPLES samples (the clock offset), check the firmware's signature and state;
+        returns the host's first deadline (ns), HOST_PHASE periods after one of the MCU's sample instants."""
         opts = self.options
         try:
             self._port = serial.Serial(opts.port, baudrate=opts.baud, timeout=0, write_timeout=0)
@@ -153,11 +154,12 @@ class SerialBackend:
                                 f"({error}).") from None
         self._port.reset_input_buffer()
         give_up = time.monotonic() + opts.open_timeout_s
-        while self.inbox.reading.seq < 0:
+        while self.inbox.received < OPEN_SAMPLES:
             if time.monotonic() > give_up:
-                raise RealTimeError(f"No sample frame from the microcontroller on {opts.port!r} within "
-                                    f"{opts.open_timeout_s:g} s (is maglab's firmware running at {opts.baud} baud?).")
-            time.sleep(0.001)
+                raise RealTimeError(f"{self.inbox.received} sample frames from the microcontroller on {opts.port!r} "
+                                    f"within {opts.open_timeout_s:g} s, {OPEN_SAMPLES} needed (is maglab's firmware "
+                                    f"running at {opts.baud} baud?).")
+            time.sleep(0.0002)
             self._drain(clock.now_ns())
         if self.inbox.signature != self.expected_signature:
             raise RealTimeError(f"The firmware on {opts.port!r} was generated for another plan (signature "
@@ -193,8 +195,11 @@ class SerialBackend:
 
     def write(self, command_V, cycle, now_ns):
         """Cycle ``cycle``'s frame: ``safe`` once the supervisor has latched, else the command (io) or the
-        reference (controller), answering the newest sample. A ``link`` fault stops every frame from its time."""
+        reference (controller), answering the newest sample. A ``link`` fault stops every frame from its time;
+        nothing is sent when the line is not open (the loop's final write after a failed open)."""
         self._cycle = cycle + 1
+        if self._port is None:
+            return
         if self.link.link_down(cycle * self.period_s):
             self.frames_not_sent += 1
             return

@@ -1,0 +1,201 @@
+"""The serial backend against the generated firmware built for this machine: host loop (pyserial) <-> pseudo-
+terminal <-> maglab_fw_host <-> UDP <-> the emulator process (the twin). Each mode holds the ball for 5 s, then a
+'link' fault silences the host and the firmware latches the coil off within its timeout, seen in the twin's own
+samples. Wall clock, loose bounds. The whole chain runs under SCHED_FIFO when permitted (the firmware and the
+emulator, which stand for hardware of their own, at priority 30; the host loop at 20 with a 50 us spin, restored
+after the loop): on this shared 2-core VM with other test suites running (load average 7-9) the io mode's host loop
+at normal priority missed enough 10 ms deadlines (lateness p99 9 ms) to lose the thesis' marginal 100 Hz loop; under
+SCHED_FIFO its lateness p99 was 0.15 ms. The cross-compile test only builds the same sources for the ATmega328P."""
+
+import dataclasses
+import math
+import multiprocessing
+import os
+import shutil
+import socket
+import subprocess
+import tty
+
+import numpy as np
+import pytest
+
+from maglab.discrete import DifferenceEquationRunner
+from maglab.rt.emulator import LOOPBACK, START_TIMEOUT_S, serve
+from maglab.rt.firmware import AVR_PROGRAM, HOST_PROGRAM, FirmwareDesign, compile_command, sources
+from maglab.rt.log import COLUMN, read_log
+from maglab.rt.serial_backend import SerialOptions
+from maglab.rt.session import execute, plan_run
+from maglab.rt.supervisor import FRESH
+from maglab.sim.scenario import load_scenario
+from maglab.sim.sensors import curve_gap_m
+
+LINK_CUT_S = 5.0
+DURATION_S = 5.4
+# the held ball's band around the 6 mm set point: in controller mode the host's timing is not in the loop; in io
+# mode a late host command leaves the previous one in force for a period (seen: 52 um under load)
+GAP_BAND_M = {"controller": 1e-4, "io": 5e-4}
+MAX_HELD_FRACTION = 0.05     # stale cycles (HOLD: no fresh sample at the deadline) allowed before the link cut
+STAND_IN_PRIORITY, HOST_PRIORITY, HOST_SPIN_US = 30, 20, 50.0
+SILENCE_MARGIN_S = 0.05      # loose wall-clock margin on top of the timeout and one period
+COIL_OFF_V = 0.05            # |coil voltage| below this is "off" (11.5 V in flight)
+MODES = ("io", "controller")
+
+
+def _plan():
+    scenario = load_scenario("default").replace(reference={"step_m": 0.0})
+    return plan_run(scenario, duration_s=DURATION_S, faults=[f"link@{LINK_CUT_S}"], fifo_priority=HOST_PRIORITY,
+                    spin_us=HOST_SPIN_US)
+
+
+def _real_time(pid):
+    """SCHED_FIFO at STAND_IN_PRIORITY for process ``pid`` when permitted (else it keeps the normal policy)."""
+    try:
+        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(STAND_IN_PRIORITY))
+    except PermissionError:
+        pass
+
+
+def _write(folder, design):
+    for name, text in sources(design).items():
+        (folder / name).write_text(text)
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory):
+    """The plan, the compiled host firmware and one emulator per mode (spawned together: their imports overlap)."""
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler (cc or gcc) on this machine: the firmware cannot be built for it")
+    plan = _plan()
+    folder = tmp_path_factory.mktemp("firmware")
+    _write(folder, FirmwareDesign.from_plan(plan))
+    subprocess.run(compile_command(folder, "host", compiler), check=True, capture_output=True)
+    twin = dataclasses.replace(plan.twin, faults=(), silence_timeout_s=math.inf)   # only the MCU times out
+    context = multiprocessing.get_context("spawn")
+    emulators = {}
+    for mode in MODES:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind((LOOPBACK, 0))
+        queue, stop = context.Queue(), context.Event()
+        process = context.Process(target=serve, args=(twin, sock.getsockname(), queue, 0, stop), daemon=True)
+        process.start()
+        _real_time(process.pid)
+        emulators[mode] = (sock, queue, stop, process)
+    yield plan, folder / HOST_PROGRAM, emulators
+    for sock, _, stop, process in emulators.values():
+        stop.set()
+        process.join(timeout=5.0)
+        if process.is_alive():
+            process.terminate()
+        sock.close()
+
+
+def _trace(path):
+    """The host HAL's trace: twin samples T (t_s, gap_m, driver output V, sensor), actuator writes A (t_s, V),
+    host frames H (t_s)."""
+    samples, writes, host = [], [], []
+    for line in path.read_text().splitlines():
+        f = line.split()
+        t = int(f[1]) * 1e-6
+        if f[0] == "T":
+            samples.append((t, float(f[5]), float(f[6]), float(f[3])))
+        elif f[0] == "A":
+            writes.append((t, float(f[2])))
+        elif f[0] == "H":
+            host.append(t)
+    return np.array(samples), np.array(writes), np.array(host), path.read_text().splitlines()
+
+
+def _controller_replay(lines, plan):
+    """The MCU's controller-mode commands beside DifferenceEquationRunner's on the same sensor values: each A
+    line right after its T line is that sample's command."""
+    setup = plan.setup
+    runner = DifferenceEquationRunner(setup.difference_equation)
+    curve = setup.curve
+    reference = float(np.float32(setup.reference_m[0]))   # the reference travels as a float32
+    mcu, python, sensor = [], [], None
+    for line in lines:
+        f = line.split()
+        if f[0] == "T":
+            sensor = float(f[3])
+        elif f[0] == "A" and sensor is not None and mcu is not None:
+            gap = curve_gap_m(sensor, curve.breakpoints_m, curve.slopes_V_per_m, curve.intercepts_V)
+            mcu.append(float(f[2]))
+            python.append(setup.operating_point.driver_input_V + runner.step(reference - gap))
+            sensor = None
+    return np.array(mcu), np.array(python)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_pty_mcu_holds_the_ball_then_goes_coil_off_when_the_host_is_silent(rig, mode, tmp_path):
+    plan, program, emulators = rig
+    sock, queue, _, _ = emulators[mode]
+    kind, twin_port = queue.get(timeout=START_TIMEOUT_S)
+    assert kind == "port"
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    trace = tmp_path / "trace.txt"
+    firmware = subprocess.Popen([str(program), "--serial-fd", str(master), "--udp-fd", str(sock.fileno()),
+                                 "--twin-port", str(twin_port), "--trace", str(trace)],
+                                pass_fds=(master, sock.fileno()))
+    _real_time(firmware.pid)
+    try:
+        result = execute(plan, "serial", log_dir=tmp_path / "log",
+                         serial=SerialOptions(port=os.ttyname(slave), mode=mode))
+    finally:
+        firmware.terminate()
+        firmware.wait(timeout=5.0)
+        os.close(master)
+        os.close(slave)
+    period = plan.setup.period_s
+    timeout = plan.options.watchdog_s
+    z0 = plan.setup.reference_m[0]
+
+    # the host: 5 s of fresh cycles with the ball in the band, then the MCU's own latch is its first fault
+    rows = read_log(tmp_path / "log")
+    held = rows[rows[:, COLUMN["cycle"]] < round(LINK_CUT_S / period)]
+    assert result["samples_lost"] == 0 and held.shape[0] >= 0.95 * LINK_CUT_S / period
+    fresh = held[:, COLUMN["verdict"]] == FRESH
+    assert np.mean(~fresh) <= MAX_HELD_FRACTION
+    assert np.max(np.abs(held[fresh, COLUMN["measured_gap_m"]] - z0)) < GAP_BAND_M[mode]
+    first = result["faults"][0]
+    assert first["kind"] == "mcu_safe" and LINK_CUT_S <= first["time_s"] <= LINK_CUT_S + timeout + 2 * period + \
+        SILENCE_MARGIN_S, result["faults"]
+    assert result["safe_state"] and result["backend_health"]["mcu_mode"] == mode
+    assert "HOST_SILENT" in result["backend_health"]["mcu_status_bits"]
+
+    # the twin: its true gap in the band for 5 s from the first actuator write, coil on meanwhile
+    samples, writes, host, lines = _trace(trace)
+    armed = writes[0, 0]
+    flight = samples[(samples[:, 0] > armed) & (samples[:, 0] <= armed + LINK_CUT_S)]
+    assert flight.shape[0] >= 0.95 * LINK_CUT_S / period
+    assert np.max(np.abs(flight[:, 1] - z0)) < GAP_BAND_M[mode] and np.min(flight[:, 2]) > 1.0
+
+    # silence: the last host frame, the coil-off write after the timeout, the twin's coil voltage at 0 and staying
+    last_host = host[-1]
+    is_safe = np.abs(writes[:, 1] - plan.limits.safe_command_V) < 1e-9     # the trace prints 9 digits
+    safe = writes[(writes[:, 0] > last_host) & is_safe]
+    assert timeout <= safe[0, 0] - last_host <= timeout + period + SILENCE_MARGIN_S
+    assert np.all(is_safe[writes[:, 0] >= safe[0, 0]])
+    after = samples[samples[:, 0] > safe[0, 0]]
+    off = after[np.abs(after[:, 2]) < COIL_OFF_V]
+    assert off.shape[0] > 0 and off[0, 0] - safe[0, 0] <= 2 * period + SILENCE_MARGIN_S
+    assert np.all(np.abs(after[after[:, 0] >= off[0, 0], 2]) < COIL_OFF_V)
+    before = samples[(samples[:, 0] > armed) & (samples[:, 0] < last_host + timeout - period)]
+    assert np.min(np.abs(before[:, 2])) > 1.0      # the coil was on until the timeout, not cut early
+
+    if mode == "controller":   # the MCU ran the scenario's difference equations (compiled C against the runner)
+        running = writes[(writes[:, 0] < safe[0, 0])]
+        mcu, python = _controller_replay([ln for ln in lines if int(ln.split()[1]) * 1e-6 < safe[0, 0]], plan)
+        assert mcu.size == running.shape[0] >= 0.95 * LINK_CUT_S / period
+        assert np.max(np.abs(mcu - python)) < 1e-6
+
+
+def test_the_same_firmware_cross_compiles_for_the_atmega328p(tmp_path):
+    if shutil.which("avr-gcc") is None:
+        pytest.skip("avr-gcc is not installed (Debian: apt-get install gcc-avr avr-libc; .ci/run installs it)")
+    _write(tmp_path, FirmwareDesign.from_plan(_plan()))
+    built = subprocess.run(compile_command(tmp_path, "avr"), check=False, capture_output=True, text=True)
+    assert built.returncode == 0, built.stderr
+    header = (tmp_path / AVR_PROGRAM).read_bytes()[:20]
+    assert header[:4] == b"\x7fELF" and int.from_bytes(header[18:20], "little") == 83   # EM_AVR
