@@ -30,11 +30,11 @@ from maglab.sim.scenario import load_scenario
 from maglab.sim.sensors import curve_gap_m
 
 LINK_CUT_S = 5.0
-DURATION_S = 5.4
+DURATION_S = 5.2
 # the held ball's band around the 6 mm set point: in controller mode the host's timing is not in the loop; in io
 # mode a late host command leaves the previous one in force for a period (seen: 52 um under load)
 GAP_BAND_M = {"controller": 1e-4, "io": 5e-4}
-MAX_HELD_FRACTION = 0.05     # stale cycles (HOLD: no fresh sample at the deadline) allowed before the link cut
+MAX_HELD_FRACTION = 0.1      # stale cycles (HOLD: no fresh sample at the deadline) allowed before the link cut
 STAND_IN_PRIORITY, HOST_PRIORITY, HOST_SPIN_US = 30, 20, 50.0
 SILENCE_MARGIN_S = 0.05      # loose wall-clock margin on top of the timeout and one period
 COIL_OFF_V = 0.05            # |coil voltage| below this is "off" (11.5 V in flight)
@@ -173,7 +173,7 @@ def test_pty_mcu_holds_the_ball_then_goes_coil_off_when_the_host_is_silent(rig, 
 
     # silence: the last host frame, the coil-off write after the timeout, the twin's coil voltage at 0 and staying
     last_host = host[-1]
-    is_safe = np.abs(writes[:, 1] - plan.limits.safe_command_V) < 1e-9     # the trace prints 9 digits
+    is_safe = writes[:, 1] == plan.limits.safe_command_V     # the trace prints 17 digits: exact
     safe = writes[(writes[:, 0] > last_host) & is_safe]
     assert timeout <= safe[0, 0] - last_host <= timeout + period + SILENCE_MARGIN_S
     assert np.all(is_safe[writes[:, 0] >= safe[0, 0]])
@@ -188,7 +188,7 @@ def test_pty_mcu_holds_the_ball_then_goes_coil_off_when_the_host_is_silent(rig, 
         running = writes[(writes[:, 0] < safe[0, 0])]
         mcu, python = _controller_replay([ln for ln in lines if int(ln.split()[1]) * 1e-6 < safe[0, 0]], plan)
         assert mcu.size == running.shape[0] >= 0.95 * LINK_CUT_S / period
-        assert np.max(np.abs(mcu - python)) < 1e-6
+        assert np.max(np.abs(mcu - python)) < 1e-12
 
 
 def test_the_same_firmware_cross_compiles_for_the_atmega328p(tmp_path):

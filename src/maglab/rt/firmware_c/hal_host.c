@@ -113,7 +113,7 @@ static void receive_twin(void)
         twin_sensor = get_f64(f.payload + 8);
         twin_current_A = get_f64(f.payload + 16);
         if (trace) {
-            fprintf(trace, "T %llu %lu %.9g %.9g %.9g %.9g %d %u\n", (unsigned long long)now_us64(),
+            fprintf(trace, "T %llu %lu %.17g %.17g %.17g %.17g %d %u\n", (unsigned long long)now_us64(),
                     (unsigned long)f.seq, twin_sensor, twin_current_A, get_f64(f.payload + 24),
                     get_f64(f.payload + 32), (int)(int8_t)f.payload[40], (unsigned)f.payload[41]);
         }
@@ -150,7 +150,7 @@ void hal_actuator_write(double command_V)
     n = mf_encode(TWIN_KIND_COMMAND, command_seq++, payload, TWIN_COMMAND_BYTES, wire);
     sendto(twin_fd, wire, n, 0, (const struct sockaddr *)&twin_address, sizeof twin_address);
     if (trace) {
-        fprintf(trace, "A %llu %.9g\n", (unsigned long long)now_us64(), command_V);
+        fprintf(trace, "A %llu %.17g\n", (unsigned long long)now_us64(), command_V);
     }
 }
 
