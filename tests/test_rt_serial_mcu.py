@@ -7,6 +7,7 @@ after the loop): on this shared 2-core VM with other test suites running (load a
 at normal priority missed enough 10 ms deadlines (lateness p99 9 ms) to lose the thesis' marginal 100 Hz loop; under
 SCHED_FIFO its lateness p99 was 0.15 ms. The cross-compile test only builds the same sources for the ATmega328P."""
 
+import contextlib
 import dataclasses
 import math
 import multiprocessing
@@ -20,8 +21,10 @@ import numpy as np
 import pytest
 
 from maglab.discrete import DifferenceEquationRunner
+from maglab.rt import mcu_protocol, protocol
 from maglab.rt.emulator import LOOPBACK, START_TIMEOUT_S, serve
 from maglab.rt.firmware import AVR_PROGRAM, HOST_PROGRAM, FirmwareDesign, compile_command, sources
+from maglab.rt.framing import FrameDecoder, encode_frame
 from maglab.rt.log import COLUMN, read_log
 from maglab.rt.serial_backend import SerialOptions
 from maglab.rt.session import execute, plan_run
@@ -199,3 +202,83 @@ def test_the_same_firmware_cross_compiles_for_the_atmega328p(tmp_path):
     assert built.returncode == 0, built.stderr
     header = (tmp_path / AVR_PROGRAM).read_bytes()[:20]
     assert header[:4] == b"\x7fELF" and int.from_bytes(header[18:20], "little") == 83   # EM_AVR
+
+
+def _mcu_sample(decoder, master_fd, timeout_s=5.0):
+    """The next sample frame the firmware writes on the line: (seq, status, frames rejected)."""
+    import select
+    while True:
+        ready, _, _ = select.select([master_fd], [], [], timeout_s)
+        assert ready, "no sample from the firmware"
+        for frame in decoder.feed(os.read(master_fd, 4096)):
+            fields = mcu_protocol.SAMPLE.unpack(frame.payload)
+            return frame.seq, fields[4], fields[6]
+
+
+def test_the_firmware_rejects_every_damaged_old_or_stale_frame(tmp_path):
+    """The C side of the framing and the sequence rules, no real time: the test plays the twin over UDP."""
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler (cc or gcc) on this machine: the firmware cannot be built for it")
+    plan = _plan()
+    _write(tmp_path, FirmwareDesign.from_plan(plan, timeout_s=30.0))   # no host-silence latch during the test
+    subprocess.run(compile_command(tmp_path, "host", compiler), check=True, capture_output=True)
+    twin, board = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+    for s in (twin, board):
+        s.bind((LOOPBACK, 0))
+    twin.settimeout(0.3)
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    tty.setraw(master)
+    firmware = subprocess.Popen([str(tmp_path / HOST_PROGRAM), "--serial-fd", str(slave), "--udp-fd",
+                                 str(board.fileno()), "--twin-port", str(twin.getsockname()[1])],
+                                pass_fds=(slave, board.fileno()))
+    decoder, twin_seq = FrameDecoder(), iter(range(1, 1000))
+
+    def tick():   # a twin sample: the firmware's sampling instant, then its sample on the line
+        twin.sendto(protocol.sample_frame(next(twin_seq), 0, 1.18, 0.45, 0.006, 11.4, 0, 0), board.getsockname())
+        return _mcu_sample(decoder, master)
+
+    def actuator_writes():
+        writes = []
+        with contextlib.suppress(TimeoutError):
+            while True:
+                writes.append(protocol.parse(twin.recv(256)))
+        return writes
+
+    try:
+        seq, status, rejected = tick()
+        assert status == 0 and rejected == 0
+        good = encode_frame(mcu_protocol.KIND_COMMAND, 1, mcu_protocol.HOST.pack(seq, 0.5))
+        body = good[:-1]
+        damaged = [bytes(b ^ (1 << bit) if i == at else b for i, b in enumerate(body)) + b"\x00"
+                   for at in range(len(body)) for bit in range(8)]
+        damaged += [body[:n] + b"\x00" for n in range(1, len(body))]
+        damaged += [bytes(np.random.default_rng(0).integers(1, 256, 40, dtype=np.uint8)) + b"\x00"]
+        os.write(master, b"".join(damaged))
+        seq, status, rejected = tick()
+        assert not status & mcu_protocol.STATUS_RUNNING and rejected >= len(damaged)
+        assert actuator_writes() == []                                        # nothing reached the driver
+        os.write(master, encode_frame(mcu_protocol.KIND_COMMAND, 1, mcu_protocol.HOST.pack(seq, 0.5)))
+        (kind, _, (answered, command_V)), = actuator_writes()
+        assert kind == protocol.KIND_COMMAND and command_V == 0.5 and answered == 2   # the twin's 2nd sample
+        seq, status, before = tick()
+        assert status & mcu_protocol.STATUS_RUNNING
+        os.write(master, encode_frame(mcu_protocol.KIND_COMMAND, 1, mcu_protocol.HOST.pack(seq, 0.25)))  # old
+        os.write(master, encode_frame(mcu_protocol.KIND_COMMAND, 2, mcu_protocol.HOST.pack((seq - 5) % 2**32, 0.25)))  # stale
+        os.write(master, encode_frame(mcu_protocol.KIND_REFERENCE, 3, mcu_protocol.HOST.pack(seq, 0.006)))  # mode
+        assert actuator_writes() == []
+        seq, status, after = tick()
+        assert status & mcu_protocol.STATUS_RUNNING and after == before + 3
+        os.write(master, encode_frame(mcu_protocol.KIND_SAFE, 4, b""))
+        (_, _, (_, command_V)), = actuator_writes()
+        assert command_V == plan.limits.safe_command_V
+        seq, status, _ = tick()
+        assert status & mcu_protocol.STATUS_HOST_SAFE and not status & mcu_protocol.STATUS_RUNNING
+    finally:
+        firmware.terminate()
+        firmware.wait(timeout=5.0)
+        for fd in (master, slave):
+            os.close(fd)
+        twin.close()
+        board.close()

@@ -10,6 +10,7 @@ Protocol: :mod:`maglab.rt.mcu_protocol`, docs/real-time.md ("Serial protocol").
 """
 
 import math
+import os
 import time
 from dataclasses import dataclass, replace
 
@@ -136,7 +137,7 @@ class SerialBackend:
         self._port = None
         self._cycle = 0
         self._tx_seq = 0
-        self.frames_sent = self.frames_not_sent = self.short_writes = 0
+        self.frames_sent = self.frames_not_sent = self.frames_dropped = self.short_writes = 0
 
     def _drain(self, now_ns):
         waiting = self._port.in_waiting
@@ -187,11 +188,17 @@ class SerialBackend:
         return r
 
     def _send(self, kind, payload):
+        """Write one frame without blocking (pyserial's non-blocking write retries a full line forever, which would
+        hang the loop under its write lock): a full line drops it (``frames_dropped``), a partial write counts as
+        ``short_writes`` (the MCU rejects the remnant by its CRC)."""
         data = encode_frame(kind, self._tx_seq, payload)
         self._tx_seq = (self._tx_seq + 1) % SEQ_MODULUS
-        if self._port.write(data) != len(data):
-            self.short_writes += 1
-        self.frames_sent += 1
+        try:
+            if os.write(self._port.fd, data) != len(data):
+                self.short_writes += 1
+            self.frames_sent += 1
+        except BlockingIOError:
+            self.frames_dropped += 1
 
     def write(self, command_V, cycle, now_ns):
         """Cycle ``cycle``'s frame: ``safe`` once the supervisor has latched, else the command (io) or the
@@ -217,7 +224,8 @@ class SerialBackend:
         return {"samples_received": self.inbox.received, "frames_rejected": self.inbox.decoder.rejected,
                 "frames_foreign": self.inbox.foreign, "samples_out_of_order": self.inbox.out_of_order,
                 "samples_skipped": self.inbox.sequence_gaps, "frames_sent": self.frames_sent,
-                "frames_not_sent": self.frames_not_sent, "short_writes": self.short_writes,
+                "frames_not_sent": self.frames_not_sent, "frames_dropped": self.frames_dropped,
+                "short_writes": self.short_writes,
                 "mcu_mode": self.options.mode, "mcu_status": status,
                 "mcu_status_bits": [name for name, bit in P.STATUS_BITS.items() if status & bit],
                 "mcu_frames_rejected": self.inbox.mcu_rejected,
@@ -228,8 +236,7 @@ class SerialBackend:
         if self._port is None:
             return
         if not self.link.link_down(self._cycle * self.period_s):
-            self._send(P.KIND_SAFE, b"")
-            self._port.flush()
+            self._send(P.KIND_SAFE, b"")   # the driver drains it on close (closing_wait), never blocking here
         self._port.close()
         self._port = None
 
