@@ -12,6 +12,7 @@ import dataclasses
 import math
 import multiprocessing
 import os
+import select
 import shutil
 import socket
 import subprocess
@@ -206,7 +207,6 @@ def test_the_same_firmware_cross_compiles_for_the_atmega328p(tmp_path):
 
 def _mcu_sample(decoder, master_fd, timeout_s=5.0):
     """The next sample frame the firmware writes on the line: (seq, status, frames rejected)."""
-    import select
     while True:
         ready, _, _ = select.select([master_fd], [], [], timeout_s)
         assert ready, "no sample from the firmware"

@@ -202,7 +202,7 @@ class SerialBackend:
 
     def write(self, command_V, cycle, now_ns):
         """Cycle ``cycle``'s frame: ``safe`` once the supervisor has latched, else the command (io) or the
-        reference (controller), answering the newest sample. A ``link`` fault stops every frame from its time;
+        reference of cycle + 1 (controller), answering the newest sample. A ``link`` fault stops every frame from its time;
         nothing is sent when the line is not open (the loop's final write after a failed open)."""
         self._cycle = cycle + 1
         if self._port is None:
@@ -215,9 +215,9 @@ class SerialBackend:
             self._send(P.KIND_SAFE, b"")
         elif self.options.mode == "io":
             self._send(P.KIND_COMMAND, P.HOST.pack(answered, command_V))
-        else:
+        else:   # the MCU uses it from its next sample on, the host's cycle + 1
             r = self.reference_m
-            self._send(P.KIND_REFERENCE, P.HOST.pack(answered, r[min(cycle, r.size - 1)]))
+            self._send(P.KIND_REFERENCE, P.HOST.pack(answered, r[min(cycle + 1, r.size - 1)]))
 
     def health(self):
         status = self.inbox.reading.status
