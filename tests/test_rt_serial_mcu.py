@@ -16,6 +16,7 @@ import select
 import shutil
 import socket
 import subprocess
+import threading
 import tty
 
 import numpy as np
@@ -27,9 +28,11 @@ from maglab.rt.emulator import LOOPBACK, START_TIMEOUT_S, serve
 from maglab.rt.firmware import AVR_PROGRAM, HOST_PROGRAM, FirmwareDesign, compile_command, sources
 from maglab.rt.framing import FrameDecoder, encode_frame
 from maglab.rt.log import COLUMN, read_log
-from maglab.rt.serial_backend import SerialOptions
+from maglab.rt.clock import MonotonicClock
+from maglab.rt.errors import RealTimeError
+from maglab.rt.serial_backend import SerialBackend, SerialOptions
 from maglab.rt.session import execute, plan_run
-from maglab.rt.supervisor import FRESH
+from maglab.rt.supervisor import FRESH, Supervisor
 from maglab.sim.scenario import load_scenario
 from maglab.sim.sensors import curve_gap_m
 
@@ -226,18 +229,24 @@ def test_the_firmware_rejects_every_damaged_old_or_stale_frame(tmp_path):
     twin, board = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
     for s in (twin, board):
         s.bind((LOOPBACK, 0))
-    twin.settimeout(0.3)
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    tty.setraw(master)
-    firmware = subprocess.Popen([str(tmp_path / HOST_PROGRAM), "--serial-fd", str(slave), "--udp-fd",
+    twin.settimeout(0.1)   # the firmware answers within microseconds; loose for a loaded machine
+    master, line = os.openpty()     # the firmware on the master end, the test (then the host) on the other
+    tty.setraw(line)
+    firmware = subprocess.Popen([str(tmp_path / HOST_PROGRAM), "--serial-fd", str(master), "--udp-fd",
                                  str(board.fileno()), "--twin-port", str(twin.getsockname()[1])],
-                                pass_fds=(slave, board.fileno()))
-    decoder, twin_seq = FrameDecoder(), iter(range(1, 1000))
+                                pass_fds=(master, board.fileno()))
+    decoder, twin_seq = FrameDecoder(), iter(range(1, 100_000))
 
-    def tick():   # a twin sample: the firmware's sampling instant, then its sample on the line
+    def sample_instant():   # a twin sample: the firmware's sampling tick
         twin.sendto(protocol.sample_frame(next(twin_seq), 0, 1.18, 0.45, 0.006, 11.4, 0, 0), board.getsockname())
-        return _mcu_sample(decoder, master)
+
+    def tick():   # a sampling instant, then the firmware's sample on the line
+        sample_instant()
+        return _mcu_sample(decoder, line)
+
+    def keep_ticking():   # while a SerialBackend reads the line
+        while not ticking.wait(0.005):
+            sample_instant()
 
     def actuator_writes():
         writes = []
@@ -255,30 +264,44 @@ def test_the_firmware_rejects_every_damaged_old_or_stale_frame(tmp_path):
                    for at in range(len(body)) for bit in range(8)]
         damaged += [body[:n] + b"\x00" for n in range(1, len(body))]
         damaged += [bytes(np.random.default_rng(0).integers(1, 256, 40, dtype=np.uint8)) + b"\x00"]
-        os.write(master, b"".join(damaged))
+        os.write(line, b"".join(damaged))
         seq, status, rejected = tick()
         assert not status & mcu_protocol.STATUS_RUNNING and rejected >= len(damaged)
         assert actuator_writes() == []                                        # nothing reached the driver
-        os.write(master, encode_frame(mcu_protocol.KIND_COMMAND, 1, mcu_protocol.HOST.pack(seq, 0.5)))
+        os.write(line, encode_frame(mcu_protocol.KIND_COMMAND, 1, mcu_protocol.HOST.pack(seq, 0.5)))
         (kind, _, (answered, command_V)), = actuator_writes()
         assert kind == protocol.KIND_COMMAND and command_V == 0.5 and answered == 2   # the twin's 2nd sample
         seq, status, before = tick()
         assert status & mcu_protocol.STATUS_RUNNING
-        os.write(master, encode_frame(mcu_protocol.KIND_COMMAND, 1, mcu_protocol.HOST.pack(seq, 0.25)))  # old
-        os.write(master, encode_frame(mcu_protocol.KIND_COMMAND, 2, mcu_protocol.HOST.pack((seq - 5) % 2**32, 0.25)))  # stale
-        os.write(master, encode_frame(mcu_protocol.KIND_REFERENCE, 3, mcu_protocol.HOST.pack(seq, 0.006)))  # mode
+        os.write(line, encode_frame(mcu_protocol.KIND_COMMAND, 1, mcu_protocol.HOST.pack(seq, 0.25)))  # old
+        os.write(line, encode_frame(mcu_protocol.KIND_COMMAND, 2, mcu_protocol.HOST.pack((seq - 5) % 2**32, 0.25)))  # stale
+        os.write(line, encode_frame(mcu_protocol.KIND_REFERENCE, 3, mcu_protocol.HOST.pack(seq, 0.006)))  # mode
         assert actuator_writes() == []
         seq, status, after = tick()
         assert status & mcu_protocol.STATUS_RUNNING and after == before + 3
-        os.write(master, encode_frame(mcu_protocol.KIND_SAFE, 4, b""))
+        os.write(line, encode_frame(mcu_protocol.KIND_SAFE, 4, b""))
         (_, _, (_, command_V)), = actuator_writes()
         assert command_V == plan.limits.safe_command_V
         seq, status, _ = tick()
         assert status & mcu_protocol.STATUS_HOST_SAFE and not status & mcu_protocol.STATUS_RUNNING
+        # the host refuses a firmware built for another plan, then this latched one
+        other = plan_run(load_scenario("default").replace(sampling={"period_s": 0.005}), duration_s=1.0)
+        ticking = threading.Event()
+        ticker = threading.Thread(target=keep_ticking)
+        ticker.start()
+        try:
+            for run, message in ((other, "generated for another plan"), (plan, "latched in its safe state")):
+                backend = SerialBackend(run, SerialOptions(port=os.ttyname(line)), Supervisor(run.limits, 0.01))
+                with pytest.raises(RealTimeError, match=message):
+                    backend.open(MonotonicClock())
+                backend.close()
+        finally:
+            ticking.set()
+            ticker.join()
     finally:
         firmware.terminate()
         firmware.wait(timeout=5.0)
-        for fd in (master, slave):
+        for fd in (master, line):
             os.close(fd)
         twin.close()
         board.close()
