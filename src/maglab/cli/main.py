@@ -4,16 +4,16 @@ import argparse
 import sys
 
 from maglab import __version__
-from maglab.cli import (analyze_cmd, bound_cmd, design_cmd, designer_cmd, discretize_cmd, identify_cmd, lab_cmd,
-                        linearize_cmd, prefilter_cmd, report_cmd, reproduce_cmd, rig_cmd, robust_cmd, run_cmd,
-                        simulate_cmd, tune_cmd)
+from maglab.cli import (analyze_cmd, bound_cmd, compare_cmd, design_cmd, designer_cmd, discretize_cmd,
+                        identify_cmd, lab_cmd, linearize_cmd, prefilter_cmd, report_cmd, reproduce_cmd, rig_cmd,
+                        robust_cmd, run_cmd, simulate_cmd, tune_cmd)
 from maglab.errors import MaglabError
 
 # Each module exposes register(subparsers); its parsers set a `handler(args) -> int | None` default.
 # In the order of the data flow: the main job, the rig, identification, analysis, design, discretization, twin.
 COMMAND_MODULES = [report_cmd, lab_cmd, reproduce_cmd, rig_cmd, linearize_cmd, identify_cmd, analyze_cmd, design_cmd,
                    tune_cmd, prefilter_cmd, bound_cmd, discretize_cmd, simulate_cmd, robust_cmd, run_cmd,
-                   designer_cmd]
+                   compare_cmd, designer_cmd]
 
 
 class _Parser(argparse.ArgumentParser):

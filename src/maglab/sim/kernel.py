@@ -27,7 +27,11 @@ N_PARAMS = ph.N_PLANT + 5
 # Indices into the digital-side vector.
 D_ADC_LO, D_ADC_HI, D_ADC_BITS, D_DAC_LO, D_DAC_HI, D_DAC_BITS, D_COAXIAL = 0, 1, 2, 3, 4, 5, 6
 D_COAX_D, D_BALL_D, D_U0, D_ANTI_WINDUP, D_GAIN = 7, 8, 9, 10, 11
-N_DIGITAL = 12
+# Optional, 0 = absent (maglab.compare sets them to fit a rig): the sensor's relative gain error (its output is
+# (1 + e) times the calibration curve the controller inverts) and the delay's shortfall s in [0, 1): with a
+# delay buffer of d + 1 entries the measurement is delayed by d - s samples (linear interpolation).
+D_SENSOR_GAIN_ERR, D_DELAY_SHORT = 12, 13
+N_DIGITAL = 14
 # Columns of the per-sample record.
 (R_T, R_REF, R_Z, R_V, R_I, R_DRV_OUT, R_U_IN, R_SENSOR, R_ZMEAS, R_ERR, R_UCTRL, R_FDIST, R_MASS,
  R_SAT_DRIVER, R_SAT_DAC, R_SAT_ADC, R_LIMITER, R_CONTACT, R_U_FILT, R_SENSOR_ANALOG, R_SUBSTEPS,
@@ -162,14 +166,19 @@ def digital_step(k, x, reference_m, noise, dig, bp, slopes, intercepts, b, a, lo
         z_now = coaxial_centre_m(dig[D_COAX_D], x1, x2) - 0.5 * dig[D_BALL_D]
         clipped = c1 or c2
     else:
+        if dig[D_SENSOR_GAIN_ERR] != 0.0:
+            y_analog = (1.0 + dig[D_SENSOR_GAIN_ERR]) * y_analog
         sensor_out, clipped = quantize(y_analog + noise[k, 0], dig[D_ADC_LO], dig[D_ADC_HI], bits)
         z_now = curve_gap_m(sensor_out, bp, slopes, intercepts)
-    # Delay line of d samples: a buffer of d + 1 entries, filled with the first measurement at k = 0.
+    # Delay line of d samples: a buffer of d + 1 entries, filled with the first measurement at k = 0; a shortfall
+    # s moves the reading s of the way from the oldest entry to the next one.
     n_buf = delay_buf.size
     if k == 0:
         delay_buf[:] = z_now
     delay_buf[k % n_buf] = z_now
     z_meas = delay_buf[(k + 1) % n_buf]
+    if dig[D_DELAY_SHORT] != 0.0:
+        z_meas += dig[D_DELAY_SHORT] * (delay_buf[(k + 2) % n_buf] - z_meas)
     err = reference_m[k] - z_meas
     y, limited = sections_step(err, b, a, low, high, cstate, dig[D_ANTI_WINDUP] > 0.5)
     u_ctrl = dig[D_GAIN] * y
