@@ -1,8 +1,11 @@
 """The compiled kernels of the batch evaluator (numba, ``cache=True``): modal step responses with refined
-crossings and peaks, and frequency responses of J, C, S and T on per-row log grids (see :mod:`maglab.lti.batch`)."""
+crossings and peaks, and frequency responses of J, C, S and T on per-row log grids (see :mod:`maglab.lti.batch`).
+
+The three row kernels spread their rows over threads (``prange``); each row is one call of a serial compiled
+function, so a row's numbers do not depend on the threads (nor on the other rows)."""
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 _ENVELOPE_TOL = 1e-3          # the time grid ends where the modal envelope is below this fraction of |y_final|
 _PEAK_TAIL_TOL = 2e-6         # ... and, to find small late overshoots, this (maglab.lti.step's tail: 1e-4 of 2 %)
@@ -150,64 +153,74 @@ def _peak(args, grid, values, tol):
     return (x, v) if v > values[at] else (grid[at], values[at])
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def step_kernel(poles, coef, finals, out):
     """Per row: settling 2 %, settling 5 %, rise time, overshoot %, peak time, peak value (see docs/architecture)."""
-    none = np.zeros(0, dtype=np.complex128)
-    for r in range(poles.shape[0]):
-        p, c, final = poles[r], coef[r], finals[r]
-        mag, sign = abs(final), 1.0 if final > 0 else -1.0
-        t, y = _response(p, c, final, mag, _ENVELOPE_TOL)
-        for b, band in enumerate((0.02, 0.05)):
-            args = (p, c, none, none, final, 0, sign, band * mag)
-            last = -1
-            for k in range(t.size - 1, -1, -1):
-                if abs(y[k] - final) > band * mag:
-                    last = k
-                    break
-            if last == t.size - 1:
-                out[r, b] = np.nan
-                continue
-            lo, hi = (t[last], t[last + 1]) if last >= 0 else (0.0, 0.0)
-            for k in range(max(last + 1, 1), t.size - 1):  # excursions out of the band between two samples
-                e0, e1, e2 = abs(y[k - 1] - final), abs(y[k] - final), abs(y[k + 1] - final)
-                if e1 >= e0 and e1 >= e2 and e1 > 0.9 * band * mag:  # samples see >= 98.8 % of a peak
-                    x, v = _golden(args, t[k - 1], t[k + 1], 1e-10 * t[k + 1])
-                    if v > 0:
-                        lo, hi = x, t[k + 1]
-            out[r, b] = _root(args, lo, hi) if hi > 0 else 0.0
-        crossing = np.empty(2)
-        for j, fraction in enumerate((0.1, 0.9)):
-            crossing[j] = np.nan
-            for k in range(t.size):
-                if sign * y[k] >= fraction * mag:
-                    crossing[j] = 0.0 if k == 0 else _root((p, c, none, none, final, 1, sign,
-                                                            fraction * mag), t[k - 1], t[k])
-                    break
-        out[r, 2] = crossing[1] - crossing[0]
-        args = (p, c, none, none, final, 1, sign, 0.0)
-        t_peak, y_peak = _peak(args, t, sign * y, 1e-10 * t[-1])
-        if y_peak - mag < _ENVELOPE_TOL * mag:  # a small overshoot may come after the grid's end
-            t_long, y_long = _response(p, c, final, mag, _PEAK_TAIL_TOL)
-            t_late, y_late = _peak(args, t_long, sign * y_long, 1e-10 * t_long[-1])
-            if y_late > y_peak:
-                t_peak, y_peak = t_late, y_late
-        overshoot = 100.0 * (y_peak - mag) / mag
-        if overshoot > _OVERSHOOT_FLOOR_PCT:
-            out[r, 3], out[r, 4], out[r, 5] = overshoot, t_peak, sign * y_peak
-        else:
-            out[r, 3], out[r, 4], out[r, 5] = 0.0, np.nan, final
+    for r in prange(poles.shape[0]):
+        _step_row(poles[r], coef[r], finals[r], out[r])
 
 
 @njit(cache=True)
+def _step_row(p, c, final, out):
+    """:func:`step_kernel`'s row: modes ``p``, coefficients ``c``, final value ``final``, into ``out`` (6,)."""
+    none = np.zeros(0, dtype=np.complex128)
+    mag, sign = abs(final), 1.0 if final > 0 else -1.0
+    t, y = _response(p, c, final, mag, _ENVELOPE_TOL)
+    for b, band in enumerate((0.02, 0.05)):
+        args = (p, c, none, none, final, 0, sign, band * mag)
+        last = -1
+        for k in range(t.size - 1, -1, -1):
+            if abs(y[k] - final) > band * mag:
+                last = k
+                break
+        if last == t.size - 1:
+            out[b] = np.nan
+            continue
+        lo, hi = (t[last], t[last + 1]) if last >= 0 else (0.0, 0.0)
+        for k in range(max(last + 1, 1), t.size - 1):  # excursions out of the band between two samples
+            e0, e1, e2 = abs(y[k - 1] - final), abs(y[k] - final), abs(y[k + 1] - final)
+            if e1 >= e0 and e1 >= e2 and e1 > 0.9 * band * mag:  # samples see >= 98.8 % of a peak
+                x, v = _golden(args, t[k - 1], t[k + 1], 1e-10 * t[k + 1])
+                if v > 0:
+                    lo, hi = x, t[k + 1]
+        out[b] = _root(args, lo, hi) if hi > 0 else 0.0
+    crossing = np.empty(2)
+    for j, fraction in enumerate((0.1, 0.9)):
+        crossing[j] = np.nan
+        for k in range(t.size):
+            if sign * y[k] >= fraction * mag:
+                crossing[j] = 0.0 if k == 0 else _root((p, c, none, none, final, 1, sign,
+                                                        fraction * mag), t[k - 1], t[k])
+                break
+    out[2] = crossing[1] - crossing[0]
+    args = (p, c, none, none, final, 1, sign, 0.0)
+    t_peak, y_peak = _peak(args, t, sign * y, 1e-10 * t[-1])
+    if y_peak - mag < _ENVELOPE_TOL * mag:  # a small overshoot may come after the grid's end
+        t_long, y_long = _response(p, c, final, mag, _PEAK_TAIL_TOL)
+        t_late, y_late = _peak(args, t_long, sign * y_long, 1e-10 * t_long[-1])
+        if y_late > y_peak:
+            t_peak, y_peak = t_late, y_late
+    overshoot = 100.0 * (y_peak - mag) / mag
+    if overshoot > _OVERSHOOT_FLOOR_PCT:
+        out[3], out[4], out[5] = overshoot, t_peak, sign * y_peak
+    else:
+        out[3], out[4], out[5] = 0.0, np.nan, final
+
+
+@njit(cache=True, parallel=True)
 def abs_peak_kernel(poles, coef, finals, directs, out):
     """Per row: max |y(t)| over t >= 0 (including y(0+) and y(inf))."""
+    for r in prange(poles.shape[0]):
+        out[r] = _abs_peak_row(poles[r], coef[r], finals[r], directs[r])
+
+
+@njit(cache=True)
+def _abs_peak_row(p, c, final, direct):
+    """:func:`abs_peak_kernel`'s row."""
     none = np.zeros(0, dtype=np.complex128)
-    for r in range(poles.shape[0]):
-        p, c, final = poles[r], coef[r], finals[r]
-        limit = max(abs(final), abs(directs[r]))
-        t, y = _response(p, c, final, max(limit, np.sum(np.abs(c))), _ENVELOPE_TOL)
-        out[r] = max(_peak((p, c, none, none, final, 2, 1.0, 0.0), t, np.abs(y), 1e-10 * t[-1])[1], limit)
+    limit = max(abs(final), abs(direct))
+    t, y = _response(p, c, final, max(limit, np.sum(np.abs(c))), _ENVELOPE_TOL)
+    return max(_peak((p, c, none, none, final, 2, 1.0, 0.0), t, np.abs(y), 1e-10 * t[-1])[1], limit)
 
 
 @njit(cache=True)
@@ -231,39 +244,45 @@ def _loop_controller(x, num, den, pn, pd, loop_given):
     return _loop_controller_at(1j * np.exp(x), num, den, pn, pd, loop_given)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def frequency_kernel(num, den, pn, pd, loop_given, log_lo, log_hi, out):
     """Per row: PM (smallest in magnitude), its w_c, nearest lower/upper gain margins of the interior phase
     crossings, and the sampled-then-refined peaks of |S|, |T|, |C| (the w = 0 and w -> inf limits are added later)."""
+    for r in prange(num.shape[0]):
+        _frequency_row(r, num, den, pn, pd, loop_given, log_lo, log_hi, out)
+
+
+@njit(cache=True)
+def _frequency_row(r, num, den, pn, pd, loop_given, log_lo, log_hi, out):
+    """:func:`frequency_kernel`'s row ``r``."""
     given_flag = 1.0 if loop_given else 0.0
-    for r in range(num.shape[0]):
-        n = int(np.ceil(_POINTS_PER_DECADE * (log_hi[r] - log_lo[r]) / np.log(10.0))) + 1
-        x = np.linspace(log_lo[r], log_hi[r], n)
-        vals, real = np.empty((5, n)), np.empty(n)
-        w, ratio = np.exp(log_lo[r]), np.exp(x[1] - x[0])
-        for k in range(n):  # vals: |J| - 1, Im J, |S|, |T|, |C|
-            j, c = _loop_controller_at(1j * w, num[r], den[r], pn, pd, loop_given)
-            w *= ratio
-            vals[0, k], vals[1, k], vals[2, k] = abs(j) - 1.0, j.imag, 1.0 / abs(1.0 + j)
-            vals[3, k], vals[4, k], real[k] = abs(j) * vals[2, k], abs(c), j.real
-        pm, wc, lower, upper = np.nan, np.nan, -np.inf, np.inf
-        for k in range(n - 1):
-            a, b = vals[0, k], vals[0, k + 1]
-            if np.isfinite(a) and np.isfinite(b) and (a > 0) != (b > 0):
-                xc = _root((num[r], den[r], pn, pd, given_flag, 10, 0.0, 0.0), x[k], x[k + 1])
-                j = _loop_controller(xc, num[r], den[r], pn, pd, loop_given)[0]
-                margin = np.degrees(np.angle(-j))
-                if np.isnan(pm) or abs(margin) < abs(pm):
-                    pm, wc = margin, np.exp(xc)
-            if (vals[1, k] > 0) != (vals[1, k + 1] > 0) and (real[k] < 0 or real[k + 1] < 0):
-                xp = _root((num[r], den[r], pn, pd, given_flag, 11, 0.0, 0.0), x[k], x[k + 1])
-                j = _loop_controller(xp, num[r], den[r], pn, pd, loop_given)[0]
-                if j.real < 0:
-                    g = -20.0 * np.log10(abs(j))
-                    if g < 0:
-                        lower = max(lower, g)
-                    else:
-                        upper = min(upper, g)
-        out[r, 0], out[r, 1], out[r, 2], out[r, 3] = pm, wc, lower, upper
-        for kind in range(2, 5):
-            out[r, 2 + kind] = _peak((num[r], den[r], pn, pd, given_flag, 10 + kind, 0.0, 0.0), x, vals[kind], 1e-7)[1]
+    n = int(np.ceil(_POINTS_PER_DECADE * (log_hi[r] - log_lo[r]) / np.log(10.0))) + 1
+    x = np.linspace(log_lo[r], log_hi[r], n)
+    vals, real = np.empty((5, n)), np.empty(n)
+    w, ratio = np.exp(log_lo[r]), np.exp(x[1] - x[0])
+    for k in range(n):  # vals: |J| - 1, Im J, |S|, |T|, |C|
+        j, c = _loop_controller_at(1j * w, num[r], den[r], pn, pd, loop_given)
+        w *= ratio
+        vals[0, k], vals[1, k], vals[2, k] = abs(j) - 1.0, j.imag, 1.0 / abs(1.0 + j)
+        vals[3, k], vals[4, k], real[k] = abs(j) * vals[2, k], abs(c), j.real
+    pm, wc, lower, upper = np.nan, np.nan, -np.inf, np.inf
+    for k in range(n - 1):
+        a, b = vals[0, k], vals[0, k + 1]
+        if np.isfinite(a) and np.isfinite(b) and (a > 0) != (b > 0):
+            xc = _root((num[r], den[r], pn, pd, given_flag, 10, 0.0, 0.0), x[k], x[k + 1])
+            j = _loop_controller(xc, num[r], den[r], pn, pd, loop_given)[0]
+            margin = np.degrees(np.angle(-j))
+            if np.isnan(pm) or abs(margin) < abs(pm):
+                pm, wc = margin, np.exp(xc)
+        if (vals[1, k] > 0) != (vals[1, k + 1] > 0) and (real[k] < 0 or real[k + 1] < 0):
+            xp = _root((num[r], den[r], pn, pd, given_flag, 11, 0.0, 0.0), x[k], x[k + 1])
+            j = _loop_controller(xp, num[r], den[r], pn, pd, loop_given)[0]
+            if j.real < 0:
+                g = -20.0 * np.log10(abs(j))
+                if g < 0:
+                    lower = max(lower, g)
+                else:
+                    upper = min(upper, g)
+    out[r, 0], out[r, 1], out[r, 2], out[r, 3] = pm, wc, lower, upper
+    for kind in range(2, 5):
+        out[r, 2 + kind] = _peak((num[r], den[r], pn, pd, given_flag, 10 + kind, 0.0, 0.0), x, vals[kind], 1e-7)[1]
