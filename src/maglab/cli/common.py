@@ -65,6 +65,15 @@ def write_files_atomic(files):
         raise
 
 
+def write_outputs(files, out, error):
+    """:func:`write_files_atomic` of ``files`` into the folder ``out``; a failure (disk full, no permission)
+    becomes one ``error`` (a MaglabError subclass) naming the folder."""
+    try:
+        write_files_atomic(files)
+    except OSError as failure:
+        raise error(f"Cannot write the outputs into '{out}': {failure.strerror or failure}.") from None
+
+
 def write_bytes_atomic(path, data):
     """Write ``data`` (bytes) to ``path`` through a temporary file in the same folder, so nothing is half-written."""
     write_files_atomic({path: data})

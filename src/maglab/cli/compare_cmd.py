@@ -3,7 +3,7 @@ against the twin run of the same scenario, with the rig parameters fitted to it 
 
 from pathlib import Path
 
-from maglab.cli.common import add_json_flag, dumps, emit, write_files_atomic
+from maglab.cli.common import add_json_flag, dumps, emit, write_outputs
 from maglab.errors import DataError
 from maglab.sim.scenario import bundled_scenario_names
 
@@ -53,10 +53,7 @@ def _run(args):
         files = {paths["compare.json"]: dumps(data) + "\n",
                  paths["residual.png"]: figure_bytes(residual_figure(comparison)),
                  paths["rig-fragment.toml"]: fragment_toml(comparison)}
-        try:
-            write_files_atomic(files)
-        except OSError as error:
-            raise DataError(f"Cannot write the outputs into '{out}': {error.strerror or error}.") from None
+        write_outputs(files, out, DataError)
     emit(args, data, _render)
 
 

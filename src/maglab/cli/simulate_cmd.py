@@ -3,7 +3,7 @@
 import sys
 from pathlib import Path
 
-from maglab.cli.common import add_json_flag, dumps, emit, write_bytes_atomic, write_text_atomic
+from maglab.cli.common import add_json_flag, dumps, emit, write_outputs
 from maglab.errors import SimulationError
 from maglab.sim.scenario import bundled_scenario_names
 from maglab.sim.setup import BYTES_PER_SAMPLE, MAX_SAMPLES
@@ -73,12 +73,8 @@ def _run(args):
         contents = {"series.csv": series_csv_text(result).encode(), "series.parquet": parquet_bytes(result),
                     "trajectory.png": png_bytes(result)}
         data["outputs"] = [str(out / name) for name in ("metrics.json", *contents)]
-        try:
-            for name, payload in contents.items():
-                write_bytes_atomic(out / name, payload)
-            write_text_atomic(out / "metrics.json", dumps(result.to_dict()) + "\n")
-        except OSError as error:
-            raise SimulationError(f"Cannot write the outputs into '{out}': {error.strerror or error}.") from None
+        files = {out / name: payload for name, payload in contents.items()}
+        write_outputs({**files, out / "metrics.json": dumps(result.to_dict()) + "\n"}, out, SimulationError)
     emit(args, data, _render)
 
 
