@@ -72,14 +72,14 @@ def run(runs=3, naive_count=200, seed=0):
 
 
 def report(r):
-    return "\n".join([
-        f"tune bmethod-static on {r['candidates']:,} candidates (Ks 1:1:300, omega2 10:10:2000, k = 3)",
-        f"  whole maglab tune process  {r['process_s']:.2f} s (median of "
-        f"{', '.join(f'{t:.2f}' for t in r['process_runs_s'])})  {r['batch_candidates_per_s']:,.0f} candidates/s",
-        f"  python-control loop        {r['naive_s_extrapolated']:,.0f} s  {r['naive_candidates_per_s']:,.1f} "
-        f"candidates/s (measured on {r['naive_count']} random candidates, {r['naive_skipped']} skipped as "
-        f"unstable, extrapolated linearly)",
-        f"  ratio                      {r['ratio']:,.0f} x"])
+    runs = ", ".join(f"{t:.2f}" for t in r["process_runs_s"])
+    process = (f"  whole maglab tune process  {r['process_s']:.2f} s (median of {runs})  "
+               f"{r['batch_candidates_per_s']:,.0f} candidates/s")
+    naive = (f"  python-control loop        {r['naive_s_extrapolated']:,.0f} s  {r['naive_candidates_per_s']:,.1f} "
+             f"candidates/s (measured on {r['naive_count']} random candidates, {r['naive_skipped']} skipped as "
+             f"unstable, extrapolated linearly)")
+    return "\n".join([f"tune bmethod-static on {r['candidates']:,} candidates (Ks 1:1:300, omega2 10:10:2000, k = 3)",
+                      process, naive, f"  ratio                      {r['ratio']:,.0f} x"])
 
 
 def main(argv=None):
