@@ -85,6 +85,9 @@ def plant_zpk_z(plant, period_s):
 
 
 DELAY_FRACTION_TOL = 1e-9   # a delay within this of a whole number of samples is that whole number
+MAX_CACHED_SAMPLED_PLANTS = 64
+_SAMPLED_PLANTS = {}   # sample_plant's results by (plant zeros, poles, gain, period, delay, sensor): a slider
+#                        moving the controller samples the same plant again and again (one expm each time)
 
 
 @dataclass(frozen=True)
@@ -139,11 +142,36 @@ def sample_plant(plant, period_s, delay_samples=0, sensor_bandwidth_Hz=None):
     if sensor_bandwidth_Hz is not None:
         sensor_bandwidth_Hz = check_real(sensor_bandwidth_Hz, "sensor_bandwidth_Hz", owner, DiscretizationError,
                                          minimum=0.0, strict_min=True)
+    try:
+        P = as_zpk(plant)
+    except AnalysisError as error:
+        raise DiscretizationError(f"The 'plant' cannot be sampled: {error}") from None
+    key = (P.zeros.tobytes(), P.poles.tobytes(), float(P.gain), float(period_s), float(delay), sensor_bandwidth_Hz)
+    seen = _SAMPLED_PLANTS.get(key)
+    if seen is None:
+        seen = _sample(P, plant_zpk_z(P, period_s), float(period_s), delay, sensor_bandwidth_Hz)
+        if len(_SAMPLED_PLANTS) >= MAX_CACHED_SAMPLED_PLANTS:
+            _SAMPLED_PLANTS.clear()
+        _SAMPLED_PLANTS[key] = seen
+    return seen
+
+
+def _read_only(value):
+    if isinstance(value, np.ndarray):
+        value.flags.writeable = False
+    elif isinstance(value, tuple):
+        for item in value:
+            _read_only(item)
+    return value
+
+
+def _sample(P, sampled_zpk, period_s, delay, sensor_bandwidth_Hz):
+    """The body of :func:`sample_plant` for a checked Zpk ``P`` and its ZOH (zeros, poles, gain); its arrays read-only
+    (the result is shared through the cache)."""
     whole = int(round(delay)) if abs(delay - round(delay)) < DELAY_FRACTION_TOL else int(np.floor(delay))
     fraction = 0.0 if abs(delay - round(delay)) < DELAY_FRACTION_TOL else delay - whole
     T = period_s
-    pz, pp, pk = plant_zpk_z(plant, T)
-    P = as_zpk(plant)
+    pz, pp, pk = sampled_zpk
     Ap, Bp, Cp, Dp = to_ss_arrays(P)
     n = Ap.shape[0]
     if sensor_bandwidth_Hz is None:
@@ -198,8 +226,8 @@ def sample_plant(plant, period_s, delay_samples=0, sensor_bandwidth_Hz=None):
         measured, gap = ((z := sampled_zeros(Ad, Bd, c, d), _gain_at(Ad, Bd, c, d, z, poles))
                          for c, d in zip(Cs, Ds))
     return SampledPlant(period_s=float(T), delay_samples=float(delay), sensor_bandwidth_Hz=sensor_bandwidth_Hz,
-                        poles=poles, measured=measured, gap=gap,
-                        statespace=(Ad, Bd, Cs[0], Ds[0], Cs[1], Ds[1]))
+                        poles=_read_only(poles), measured=_read_only(tuple(measured)), gap=_read_only(tuple(gap)),
+                        statespace=_read_only((Ad, Bd, Cs[0], Ds[0], Cs[1], Ds[1])))
 
 
 def w_plane_zpk(zeros, poles, gain, period_s):

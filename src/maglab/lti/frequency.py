@@ -7,12 +7,14 @@ Definitions (docs/architecture.md): gain margins at every crossing of the negati
 smallest in magnitude and its frequency is omega_c.
 """
 
+import cmath
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from maglab.errors import AnalysisError
-from maglab.lti.grid import frequency_grid_rad_s, refine_maximum, sign_change_roots
+from maglab.lti.grid import frequency_grid_rad_s, refine_maximum, sign_change_roots, with_point
 from maglab.lti.norms import _on_axis
 from maglab.lti.zpk import Zpk, as_zpk, feedback_poles
 
@@ -122,6 +124,12 @@ def phase_margins(J):
         with np.errstate(divide="ignore"):   # -inf at a zero on the axis: no crossover there
             return np.log(np.abs(J.freqresp(x)))
 
+    def log_gain_at(x):
+        gain = abs(_loop_at(J, x))
+        return math.log(gain) if gain else -math.inf
+
+    with_point(log_gain, log_gain_at)
+
     out = []
     for root in sign_change_roots(log_gain, w):
         phase_deg = np.degrees(J.phase_rad(np.array([root]))[0])
@@ -158,7 +166,30 @@ def complementary_magnitude(j):
 
 
 def _level_crossings(func, w, level):
-    return sign_change_roots(lambda x: func(x) - level, w)
+    point = func.point
+    return sign_change_roots(with_point(lambda x: func(x) - level, lambda x: point(x) - level), w)
+
+
+def _loop_at(J, x):
+    """J(j x) at one frequency x (rad/s), a Python complex (inf at a pole on the axis)."""
+    j = J._at(1j * x)
+    return complex(J.freqresp(np.array([x]))[0]) if j is None else j
+
+
+def _s_at(j):
+    """|S| of one loop value, as :func:`sensitivity_magnitude`."""
+    if not cmath.isfinite(j):
+        return 0.0
+    d = abs(1.0 + j)
+    return 1.0 / d if d else math.inf
+
+
+def _t_at(j):
+    """|T| of one loop value, as :func:`complementary_magnitude`."""
+    if not cmath.isfinite(j):
+        return 1.0
+    d = abs(1.0 + j)
+    return abs(j) / d if d else math.inf
 
 
 def frequency_metrics(J):
@@ -184,6 +215,9 @@ def frequency_metrics(J):
     def mag_t(x):
         return complementary_magnitude(J.freqresp(x))
 
+    with_point(mag_s, lambda x: _s_at(_loop_at(J, x)))
+    with_point(mag_t, lambda x: _t_at(_loop_at(J, x)))
+
     Ms, w_s = _peak(mag_s, w, J, cl_poles, lambda v: float(sensitivity_magnitude(v)))
     Mt, w_t = _peak(mag_t, w, J, cl_poles, lambda v: float(complementary_magnitude(v)))
     w_b = _level_crossings(mag_s, w, 1.0)
@@ -207,6 +241,8 @@ def _table_1_1(J, w, mag_s, mag_t, w_s, w_t):
     w_C+ (|T| = 1/2), w_C- (|S| = 1/2), w_B (|S| = 1), w_LS (|S| = |J|), w_BS (|S| = 1/sqrt2), w_S, w_A (|T| = 1)."""
     def mag_j(x):
         return np.abs(J.freqresp(x))
+
+    with_point(mag_j, lambda x: abs(_loop_at(J, x)))
 
     def crossings(func, level):
         return tuple(float(r) for r in _level_crossings(func, w, level))

@@ -1,5 +1,7 @@
 """Frequency grids placed from the poles and zeros, and refined root/peak finding on them."""
 
+import math
+
 import numpy as np
 import scipy.optimize
 
@@ -29,6 +31,18 @@ def frequency_grid_rad_s(*systems, decades_beyond=3.0):
     return np.unique(w)
 
 
+def with_point(func, point):
+    """``func`` (vectorised) carrying ``point``, the same function of one float in plain Python: the root and peak
+    finders below call it point by point, where NumPy's per-call overhead dominates."""
+    func.point = point
+    return func
+
+
+def _point(func):
+    point = getattr(func, "point", None)
+    return point if point is not None else (lambda x: float(func(np.array([x]))[0]))
+
+
 def sign_change_roots(func, w, values=None):
     """All roots of the real function ``func`` bracketed by sign changes of its samples on grid ``w``,
     refined with Brent's method to machine precision."""
@@ -38,9 +52,10 @@ def sign_change_roots(func, w, values=None):
         roots.append(float(w[i]))
     sign = np.sign(values)
     idx = np.nonzero(sign[:-1] * sign[1:] < 0)[0]
+    at = _point(func)
     for i in idx:
         a, b = w[i], w[i + 1]
-        roots.append(scipy.optimize.brentq(lambda x: float(func(np.array([x]))[0]), a, b,
+        roots.append(scipy.optimize.brentq(at, a, b,
                                            xtol=1e-14 * b, rtol=4 * np.finfo(float).eps, maxiter=200))
     return sorted(roots)
 
@@ -56,13 +71,14 @@ def refine_maximum(func, w, values):
         if len(candidates) >= 5:
             break
     best_val, best_w = float(values[order[0]]), float(w[order[0]])
+    at = _point(func)
     for i in candidates:
         lo = w[max(i - 1, 0)]
         hi = w[min(i + 1, len(w) - 1)]
         if hi <= lo:
             continue
         # Search in log-frequency for scale-free tolerances.
-        res = scipy.optimize.minimize_scalar(lambda x: -float(func(np.array([np.exp(x)]))[0]),
+        res = scipy.optimize.minimize_scalar(lambda x: -at(math.exp(x)),
                                              bounds=(np.log(lo), np.log(hi)), method="bounded",
                                              options={"xatol": 1e-12})
         val = -float(res.fun)

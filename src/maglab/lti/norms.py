@@ -3,7 +3,7 @@
 import numpy as np
 import scipy.linalg
 
-from maglab.lti.grid import frequency_grid_rad_s, refine_maximum
+from maglab.lti.grid import frequency_grid_rad_s, refine_maximum, with_point
 from maglab.lti.zpk import as_zpk, to_ss_arrays
 
 # A pole closer than this (relative to its magnitude, or absolutely for poles at the origin) to the
@@ -32,6 +32,12 @@ def peak_gain(zpk_):
 
     def gain(x):
         return np.abs(zpk_.freqresp(x))
+
+    def gain_at(x):
+        value = zpk_._at(1j * x)
+        return abs(value) if value is not None else float(gain(np.array([x]))[0])
+
+    with_point(gain, gain_at)
 
     best, w_best = refine_maximum(gain, w, gain(w))
     for value, at in ((abs(zpk_.dc_gain()), 0.0), (abs(zpk_.high_frequency_gain()), np.inf)):

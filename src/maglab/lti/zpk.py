@@ -7,6 +7,7 @@ second-order sections in modal form, which stays well conditioned.
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import control
 import numpy as np
@@ -39,9 +40,30 @@ class Zpk:
     def is_strictly_proper(self):
         return self.relative_degree > 0
 
+    @cached_property
+    def _factors(self):
+        """(gain, zeros, poles) as Python complex numbers, for the one-point path of :meth:`__call__`."""
+        return complex(self.gain), [complex(z) for z in self.zeros], [complex(p) for p in self.poles]
+
+    def _at(self, x):
+        """G(x) at one complex point in Python arithmetic (the root finders call G point by point); None at a
+        pole."""
+        value, zeros, poles = self._factors
+        for z in zeros:
+            value *= x - z
+        for p in poles:
+            if x == p:
+                return None
+            value /= x - p
+        return value
+
     def __call__(self, s):
         """Evaluate G at complex points ``s`` (array), from the factors; infinite at a pole."""
         s = np.asarray(s, dtype=complex)
+        if s.size == 1:
+            value = self._at(complex(s.flat[0]))
+            if value is not None:
+                return np.full(s.shape, value)
         num = np.ones_like(s) * self.gain
         for z in self.zeros:
             num = num * (s - z)
@@ -410,8 +432,24 @@ def _ss_parallel(first, second):
     return A, np.vstack([B1, B2]), np.hstack([C1, C2]), D1 + D2
 
 
+MAX_CACHED_FEEDBACK_POLES = 256
+_FEEDBACK_POLES = {}   # (zeros, poles, gain) -> polished closed-loop poles: one analysis asks for them many times
+
+
 def feedback_poles(loop):
-    """Closed-loop poles of unity negative feedback around ``loop`` (eigenvalues of A - B C/(1+D))."""
+    """Closed-loop poles of unity negative feedback around ``loop`` (eigenvalues of A - B C/(1+D)), polished;
+    remembered by the loop's zeros, poles and gain (a copy is returned)."""
+    key = (loop.zeros.tobytes(), loop.poles.tobytes(), float(loop.gain))
+    poles = _FEEDBACK_POLES.get(key)
+    if poles is None:
+        poles = _feedback_poles(loop)
+        if len(_FEEDBACK_POLES) >= MAX_CACHED_FEEDBACK_POLES:
+            _FEEDBACK_POLES.clear()
+        _FEEDBACK_POLES[key] = poles
+    return poles.copy()
+
+
+def _feedback_poles(loop):
     A, B, C, D = to_ss_arrays(loop)
     d = 1.0 + D[0, 0]
     if d == 0:

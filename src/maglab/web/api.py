@@ -31,12 +31,14 @@ from maglab.sim.simulator import simulate
 from maglab.validate import check_int, check_positive, check_real
 from maglab.web.families import DESIGNER, FAMILIES, build_design, family_named, plant_defaults
 from maglab.web.report_section import report_section
-from maglab.web.responses import circles, frequency_curves, marker, sampled_step, step_curves
+from maglab.web.responses import circles, frequency_curves, marker, sampled_step, step_curves, until
 from maglab.web.tune import TuneJobs
 
 DEFAULT_STEP_M = DEFAULTS["step_m"]      # the lab file's default reference step (m)
 MAX_STORED_DESIGNS = 50
 MAX_CACHED_PLANTS = 256
+MAX_CACHED_EVALUATIONS = 16
+DESIGN_KEYS = ("plant", "family", "params", "period_s", "delay_samples", "band")   # what an analysis depends on
 MAX_FREQUENCY_POINTS = 20000
 MAX_STEP_POINTS = 20000
 _NAMED = re.compile(r"^The '([A-Za-z0-9_\-\[\].]+)' (?:parameter|field|expression)")
@@ -88,6 +90,7 @@ class Evaluated:
     deq: object
     sampled: object
     request: dict
+    samples: dict | None   # the sampled unit step over the longer of the two horizons (responses.sampled_step)
 
 
 def _number(request, name, default, check):
@@ -105,6 +108,7 @@ class DesignerSession:
         self.specs = specs if specs is not None else default_specs(rig)
         self.source = source
         self._plants = {}
+        self._evaluations = {}   # DESIGN_KEYS of a request (JSON) -> Evaluated, oldest first
         self._stored = []
         self._lock = threading.Lock()
         self._tune_jobs = TuneJobs()
@@ -147,8 +151,27 @@ class DesignerSession:
 
     # --- one design --------------------------------------------------------------------------------------------
     def _evaluate(self, request):
+        """The :class:`Evaluated` design of ``request``, from the cache when only the marker, the step size, the
+        point counts or the specs changed since (a marker drag re-analyses nothing)."""
         if not isinstance(request, dict):
             raise FieldError(f"The request of {DESIGNER} must be a JSON object. Got {request!r} instead.", "request")
+        try:
+            key = json.dumps([request.get(name) for name in DESIGN_KEYS], sort_keys=True)
+        except (TypeError, ValueError):
+            key = None
+        with self._lock:
+            cached = self._evaluations.get(key) if key is not None else None
+        if cached is not None:
+            return dataclasses.replace(cached, request=request)
+        ev = self._analyse(request)
+        if key is not None:
+            with self._lock:
+                if len(self._evaluations) >= MAX_CACHED_EVALUATIONS:
+                    self._evaluations.pop(next(iter(self._evaluations)))
+                self._evaluations[key] = ev
+        return ev
+
+    def _analyse(self, request):
         plant = self.plant(request.get("plant"))
         family_name = request.get("family", "bmethod")
         with field_errors("family"):
@@ -174,7 +197,12 @@ class DesignerSession:
                              f"{', '.join(f'{complex(p):.4g}' for p in analysis.closed_loop_poles)}).",
                              family.default_field)
         design = dataclasses.replace(design, analysis=analysis)
-        return Evaluated(plant=plant, design=design, loop=loop, deq=deq, sampled=sampled, request=request)
+        samples = None
+        if sampled.stable:
+            horizon = max(sampled.step.horizon_s or 1.0, analysis.step.horizon_s or 1.0)
+            samples = sampled_step(deq, plant.tf, sampled.delay_samples, horizon)
+        return Evaluated(plant=plant, design=design, loop=loop, deq=deq, sampled=sampled, request=request,
+                         samples=samples)
 
     def _spec_checks(self, ev):
         """Pass/fail of every limit of the session's specs, on the sampled loop (Specs' convention: the 1 mm peak
@@ -182,7 +210,7 @@ class DesignerSession:
         analysis, sampled = ev.design.analysis, ev.sampled
         if not sampled.stable:
             return [{"name": "stable", "limit": None, "value": None, "pass": False}]
-        samples = sampled_step(ev.deq, ev.plant.tf, sampled.delay_samples, sampled.step.horizon_s or 1.0)
+        samples = until(ev.samples, sampled.step.horizon_s or 1.0)
         margins = [m.db for m in sampled.frequency.gain_margins]
         lower = max([m for m in margins if m < 0], default=-np.inf)
         upper = min([m for m in margins if m >= 0], default=np.inf)
@@ -239,8 +267,7 @@ class DesignerSession:
         mark = marker(ev.loop, w_marker)
         horizon = a.step.horizon_s if a.step.horizon_s else 1.0
         with field_errors("step_points"):
-            steps = step_curves(ev.loop, ev.deq if ev.sampled.stable else None, ev.plant.tf,
-                                ev.sampled.delay_samples, horizon, step_points, step_m)
+            steps = step_curves(ev.loop, until(ev.samples, horizon), horizon, step_points, step_m)
         ks_range = ev.design.parameters.get("ks_range")
         return {"analysis": a.to_dict(), "sampled": ev.sampled.to_dict(), "expression": ev.design.expression,
                 "plant_expression": ev.plant.expression, "parameters": ev.design.parameters,
@@ -262,9 +289,8 @@ class DesignerSession:
             result = simulate(twin_scenario(rig, ev.design, "step", duration, step_m=step_m))
         linear = None
         if ev.sampled.stable:
-            steps = step_curves(ev.loop, ev.deq, ev.plant.tf, ev.sampled.delay_samples, duration, 10, step_m)
-            sampled = steps["sampled"]
-            linear = {"time_s": 0.05 + sampled["t_s"], "gap_m": rig.z0_m + step_m * sampled["y"]}
+            samples = sampled_step(ev.deq, ev.plant.tf, ev.sampled.delay_samples, duration)
+            linear = {"time_s": 0.05 + samples["t_s"], "gap_m": rig.z0_m + step_m * samples["y"]}
         return {"metrics": result.metrics.to_dict(), "warnings": list(result.warnings),
                 "series": {name: result.series[name] for name in TWIN_SERIES if name in result.series},
                 "linear": linear, "z0_m": rig.z0_m, "step_m": step_m}

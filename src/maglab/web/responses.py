@@ -61,16 +61,15 @@ def frequency_curves(loop, points):
                      "S": _bode(S, _unwrapped_phase(S)), "T": _bode(T, _unwrapped_phase(T))}}
 
 
-def step_curves(loop, deq, plant, delay_samples, horizon_s, points, step_m):
-    """The continuous unit step y(t) of T, the sampled step y(kT) of the DifferenceEquation's loop (None when
-    ``deq`` is None or the sampled loop is unstable) and the control voltage u(t) for a ``step_m`` reference step."""
+def step_curves(loop, samples, horizon_s, points, step_m):
+    """The continuous unit step y(t) of T and the control voltage u(t) for a ``step_m`` reference step on
+    ``points`` times up to ``horizon_s``, with ``samples`` (:func:`sampled_step`, None when the sampled loop is
+    unstable) and their u(kT)."""
     t, y = step_response(loop.T_zpk, horizon_s, points)
     _, u = step_response(loop.reference_to_control_zpk(), horizon_s, points)
     out = {"t_s": t, "y": y, "control_t_s": t, "control_V": u * step_m, "step_m": step_m, "sampled": None}
-    if deq is not None:
-        out["sampled"] = sampled_step(deq, plant, delay_samples, horizon_s)
-        if out["sampled"] is not None:
-            out["sampled"]["control_V"] = out["sampled"]["u_per_unit"] * step_m
+    if samples is not None:
+        out["sampled"] = {**samples, "control_V": samples["u_per_unit"] * step_m}
     return out
 
 
@@ -85,3 +84,11 @@ def sampled_step(deq, plant, delay_samples, horizon_s):
     _, ys, _ = scipy.signal.dlsim((A, B, C, D, deq.period_s), np.ones(n))
     y = ys[:, 0]
     return {"t_s": np.arange(n) * deq.period_s, "y": y, "u_per_unit": DifferenceEquationRunner(deq).run(1.0 - y)}
+
+
+def until(samples, horizon_s):
+    """The samples of :func:`sampled_step` up to ``horizon_s`` (both are causal: a shorter run is a prefix)."""
+    if samples is None:
+        return None
+    n = int(np.floor(horizon_s / (samples["t_s"][1] - samples["t_s"][0]))) + 1 if len(samples["t_s"]) > 1 else 1
+    return {key: value[:n] for key, value in samples.items()}

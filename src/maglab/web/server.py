@@ -5,6 +5,7 @@ Every request must carry the token (``?token=`` in the URL, or the ``X-Maglab-To
 ``Host`` of the loopback address (a page on another site cannot reach the API by DNS rebinding).
 """
 
+import base64
 import hmac
 import json
 import secrets
@@ -17,6 +18,7 @@ from importlib import resources
 from urllib.parse import parse_qs, urlsplit
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from maglab.jsonable import to_jsonable
 from maglab.web.api import FieldError
@@ -27,12 +29,15 @@ STATIC_TYPES = {"index.html": "text/html; charset=utf-8", "designer.js": "text/j
                 "plots.js": "text/javascript; charset=utf-8", "designer.css": "text/css; charset=utf-8"}
 
 
-def _plain(value):
-    """JSON-ready data: float arrays through one ``tolist()`` (fast), the rest through ``to_jsonable``."""
+def _plain(value, packed=False):
+    """JSON-ready data: float arrays through one ``tolist()`` (fast), or, ``packed``, as ``{"f64": BASE64}`` of
+    their little-endian float64 bytes (non-finite values stay NaN/inf there); the rest through ``to_jsonable``."""
     if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): _plain(v, packed) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [_plain(v, packed) for v in value]
+    if isinstance(value, np.ndarray) and value.dtype.kind in "fi" and value.ndim == 1 and packed:
+        return {"f64": base64.b64encode(value.astype("<f8").tobytes()).decode("ascii")}
     if isinstance(value, np.ndarray) and value.dtype.kind in "fi":
         values = value.astype(float)
         finite = np.isfinite(values)
@@ -40,9 +45,10 @@ def _plain(value):
     return to_jsonable(value)
 
 
-def json_bytes(value):
-    """Compact JSON bytes of ``value`` (complex as {re, im}, non-finite numbers as null)."""
-    return json.dumps(_plain(value), allow_nan=False, separators=(",", ":")).encode()
+def json_bytes(value, packed=False):
+    """Compact JSON bytes of ``value`` (complex as {re, im}, non-finite numbers as null; ``packed``: float arrays
+    as base64, see :func:`_plain`)."""
+    return json.dumps(_plain(value, packed), allow_nan=False, separators=(",", ":")).encode()
 
 
 def _asset(name):
@@ -115,9 +121,10 @@ class DesignerHandler(BaseHTTPRequestHandler):
             request = json.loads(self.rfile.read(length))
         except (ValueError, UnicodeDecodeError) as error:
             return self._error(400, f"The request body is not valid JSON: {error}.", "request")
-        return self._answer(lambda: routes[path](request))
+        packed = isinstance(request, dict) and request.get("arrays") == "base64"
+        return self._answer(lambda: routes[path](request), packed)
 
-    def _answer(self, call):
+    def _answer(self, call, packed=False):
         started = time.perf_counter()
         try:
             result = call()
@@ -126,7 +133,7 @@ class DesignerHandler(BaseHTTPRequestHandler):
         except Exception as error:   # a bug: the traceback goes to stderr, the page gets one line and keeps working
             traceback.print_exc(file=sys.stderr)
             return self._error(500, f"Internal error of the designer ({type(error).__name__}): {error}")
-        body = json_bytes(result)
+        body = json_bytes(result, packed)
         return self._send(200, body, elapsed_ms=1e3 * (time.perf_counter() - started))
 
 
@@ -139,6 +146,13 @@ class DesignerServer(ThreadingHTTPServer):
         super().__init__((HOST, port), DesignerHandler)
         self.session = session
         self.token = token or secrets.token_urlsafe(24)
+        # The analyses are made of small (< 30 x 30) matrices: BLAS threads only contend, badly on a loaded
+        # machine (a Method B update took 4x longer with OpenBLAS's default threads on 2 cores). Restored on close.
+        self._blas = threadpool_limits(limits=1, user_api="blas")
+
+    def server_close(self):
+        super().server_close()
+        self._blas.restore_original_limits()
 
     @property
     def url(self):

@@ -38,9 +38,25 @@ async function api(method, path, body) {
                                       body: body === undefined ? undefined : JSON.stringify(body)});
   const timing = (response.headers.get("Server-Timing") || "").match(/dur=([0-9.]+)/);
   if (timing && path === "/api/evaluate") state.serverTimes.push(+timing[1]);
-  const data = await response.json();
+  const data = unpack(await response.json());
   if (!response.ok) { const e = new Error(data.error); e.field = data.field || "request"; throw e; }
   return data;
+}
+
+// Float arrays come packed ({"f64": base64 of little-endian float64}, the request's arrays: "base64"): decoded into
+// plain arrays with null for non-finite values, as the unpacked JSON has them.
+function unpack(v) {
+  if (Array.isArray(v)) return v.map(unpack);
+  if (v === null || typeof v !== "object") return v;
+  if (typeof v.f64 === "string" && Object.keys(v).length === 1) {
+    const bin = atob(v.f64), bytes = new Uint8Array(bin.length);
+    for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+    const f = new Float64Array(bytes.buffer), out = new Array(f.length);
+    for (let i = 0; i < f.length; i++) out[i] = isFinite(f[i]) ? f[i] : null;
+    return out;
+  }
+  for (const k of Object.keys(v)) v[k] = unpack(v[k]);
+  return v;
 }
 
 // --- controls ---------------------------------------------------------------------------------------------------
@@ -89,7 +105,7 @@ function numberOrText(text) {
 }
 
 function collect() {
-  const req = {family: $("[data-param=family]").value, params: {}};
+  const req = {family: $("[data-param=family]").value, params: {}, arrays: "base64"};
   for (const row of $$("#params .param")) {
     const enable = row.querySelector("[data-enable]");
     req.params[row.param.name] = enable && !enable.checked ? null : numberOrText(row.querySelector("[data-role=number]").value);
