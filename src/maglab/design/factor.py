@@ -106,6 +106,21 @@ def stabilizing_gain_range(loop_shape):
     j0 = as_zpk(loop_shape) if not isinstance(loop_shape, Zpk) else loop_shape
     if not j0.is_proper:
         raise DesignError("The loop shape is improper; no Nyquist gain range can be computed.")
+    key = (j0.zeros.tobytes(), j0.poles.tobytes(), float(j0.gain))
+    found = _GAIN_RANGES.get(key)
+    if found is None:
+        found = _gain_range(j0)
+        if len(_GAIN_RANGES) >= MAX_CACHED_GAIN_RANGES:
+            _GAIN_RANGES.clear()
+        _GAIN_RANGES[key] = found
+    return found
+
+
+MAX_CACHED_GAIN_RANGES = 256
+_GAIN_RANGES = {}   # loop shape (zeros, poles, gain) -> GainRange: a Ks slider keeps the shape, so its range
+
+
+def _gain_range(j0):
     w = frequency_grid_rad_s(j0, decades_beyond=4.0)
     roots = np.concatenate([j0.poles, j0.zeros])
     on_axis = np.abs(roots[np.abs(roots.real) <= RHP_RTOL * np.maximum(np.abs(roots), 1e-300)].imag)

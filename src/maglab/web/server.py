@@ -60,6 +60,9 @@ class DesignerHandler(BaseHTTPRequestHandler):
     ``POST /api/evaluate | /api/twin | /api/export | /api/designs | /api/tune | /api/tune/status``."""
 
     server_version = "maglab-designer"
+    # Headers and body go out in two writes: with Nagle's algorithm the body waits for the client's delayed ACK
+    # (~40 ms on Linux loopback) on every answer.
+    disable_nagle_algorithm = True
 
     def log_message(self, format, *args):   # noqa: A002 (BaseHTTPRequestHandler's signature); no access log
         pass
@@ -73,10 +76,10 @@ class DesignerHandler(BaseHTTPRequestHandler):
         token = self.headers.get("X-Maglab-Token") or (query.get("token") or [""])[0]
         return hmac.compare_digest(token.encode(), self.server.token.encode())
 
-    def _send(self, status, body, content_type="application/json", elapsed_ms=None):
+    def _send(self, status, body, content_type="application/json", elapsed_ms=None, cpu_ms=None):
         self.send_response(status)
         if elapsed_ms is not None:
-            self.send_header("Server-Timing", f"app;dur={elapsed_ms:.1f}")
+            self.send_header("Server-Timing", f"app;dur={elapsed_ms:.1f}, cpu;dur={cpu_ms:.1f}")
         self.send_header("Content-Type", content_type)
         self.send_header("Content-Length", str(len(body)))
         self.send_header("Cache-Control", "no-store")
@@ -125,7 +128,7 @@ class DesignerHandler(BaseHTTPRequestHandler):
         return self._answer(lambda: routes[path](request), packed)
 
     def _answer(self, call, packed=False):
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.thread_time()
         try:
             result = call()
         except FieldError as error:
@@ -134,7 +137,8 @@ class DesignerHandler(BaseHTTPRequestHandler):
             traceback.print_exc(file=sys.stderr)
             return self._error(500, f"Internal error of the designer ({type(error).__name__}): {error}")
         body = json_bytes(result, packed)
-        return self._send(200, body, elapsed_ms=1e3 * (time.perf_counter() - started))
+        return self._send(200, body, elapsed_ms=1e3 * (time.perf_counter() - started),
+                          cpu_ms=1e3 * (time.thread_time() - cpu_started))
 
 
 class DesignerServer(ThreadingHTTPServer):

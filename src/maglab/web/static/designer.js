@@ -30,14 +30,15 @@ const LOOP_PARAMS = [
 ];
 
 const state = {session: null, inFlight: false, dirty: false, changeTime: null, last: null, nyquistMap: null,
-               latencies: [], serverTimes: [], updates: 0, errors: 0};
+               latencies: [], serverTimes: [], serverCpu: [], updates: 0, errors: 0};
 window.maglabDesigner = state;
 
 async function api(method, path, body) {
   const response = await fetch(path, {method, headers: {"Content-Type": "application/json", "X-Maglab-Token": TOKEN},
                                       body: body === undefined ? undefined : JSON.stringify(body)});
-  const timing = (response.headers.get("Server-Timing") || "").match(/dur=([0-9.]+)/);
-  if (timing && path === "/api/evaluate") state.serverTimes.push(+timing[1]);
+  const header = response.headers.get("Server-Timing") || "";
+  const timing = header.match(/app;dur=([0-9.]+)/), cpu = header.match(/cpu;dur=([0-9.]+)/);
+  if (timing && path === "/api/evaluate") { state.serverTimes.push(+timing[1]); state.serverCpu.push(cpu ? +cpu[1] : null); }
   const data = unpack(await response.json());
   if (!response.ok) { const e = new Error(data.error); e.field = data.field || "request"; throw e; }
   return data;
