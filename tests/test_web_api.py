@@ -11,18 +11,23 @@ import sys
 import time
 import urllib.parse
 
+import numpy as np
 import pytest
 
 from maglab.cli.designer_cmd import session_from_args
 from maglab.cli.main import main
-from maglab.design.auto import auto_design
+from maglab.design.auto import _FAMILIES as AUTO_FAMILIES
+from maglab.design.auto import auto_design, plant_scales
 from maglab.design.bmethod import bmethod
 from maglab.lti import as_system
 from maglab.plant import linearize
 from maglab.report.twin import twin_scenario
 from maglab.rig import load_rig
 from maglab.sim.simulator import simulate
+from maglab.lti.zpk import as_zpk
 from maglab.web.api import DesignerSession, FieldError
+from maglab.web.families import build_design
+from maglab.web.tune import AUTO_KINDS, start_point
 from tests.conftest import designer_server
 
 THESIS_PLANT = "zpk([], [30.51, -31.34, -184.38], -7817.5)"
@@ -179,15 +184,22 @@ def test_cli_bad_rig_is_one_line():
     assert cli_error("designer", "--rig", "no-such-rig").startswith("maglab: error: ")
 
 
-def test_tune_is_auto_design_on_the_sampled_loop(session):
-    job = session.tune({"family": "bmethod", "params": TABLE41})
+def _finished(session, job):
     deadline = time.monotonic() + 300
     while not job["done"] and time.monotonic() < deadline:
         time.sleep(0.2)
         job = session.tune_status({"job": job["id"]})
     assert job["done"] and job["error"] is None
+    return job
+
+
+def test_tune_is_auto_design_on_the_sampled_loop_from_the_current_point(session):
+    job = _finished(session, session.tune({"family": "bmethod", "params": TABLE41}))
     rig = session.rig
-    direct = auto_design("bmethod", linearize(rig, rig.z0_m).tf, session.specs, seed=0).design.parameters
+    plant = linearize(rig, rig.z0_m).tf
+    start, _ = start_point("bmethod", plant, TABLE41, rig.sample_period_s)
+    assert job["start"] == pytest.approx(start, rel=1e-12)
+    direct = auto_design("bmethod", plant, session.specs, seed=0, start=start).design.parameters
     params = job["result"]["params"]
     assert params["ks"] == pytest.approx(direct["ks"], rel=1e-12)
     assert params["omega2_rad_s"] == pytest.approx(direct["omega2_rad_s"], rel=1e-12)
@@ -195,8 +207,38 @@ def test_tune_is_auto_design_on_the_sampled_loop(session):
     assert result["sampled"]["stable"]
     assert all(check["pass"] for check in result["specs"]) == job["result"]["meets_specs"]
     with pytest.raises(FieldError) as info:
-        session.tune({"family": "lead_lag", "params": {}})
+        session.tune({"family": "lqr", "params": {}})
     assert info.value.field == "family"
+
+
+START_CASES = {"pd": {"gain": -30, "td_s": 0.03, "filter_time_s": 0.003},
+               "pid": {"kp": -40, "ki": -100, "kd": -1.5, "filter_time_s": 0.001},
+               "lead_lag": {"gain": -30, "zero1_rad_s": 100, "pole1_rad_s": 400, "zero2_rad_s": 30,
+                            "pole2_rad_s": 1000},
+               "bmethod": {**TABLE41, "lag_zero_rad_s": 5, "lag_pole_rad_s": 4, "lead_zero_rad_s": 100,
+                           "lead_pole_rad_s": 300}}
+
+
+@pytest.mark.parametrize("family", sorted(START_CASES))
+def test_the_start_point_is_the_page_s_design_in_the_search_s_coordinates(family):
+    """The search's own family, built at start_point's coordinates, is the page's controller (same C(jw))."""
+    rig = load_rig("mcgill-2015")
+    plant = linearize(rig, rig.z0_m).tf
+    start, notes = start_point(family, plant, START_CASES[family], rig.sample_period_s)
+    assert notes == []
+    searched = AUTO_FAMILIES[AUTO_KINDS[family]](plant, plant_scales(plant, rig.sample_period_s))
+    row = [start[n] for n in searched.names if n not in searched.integer] + [3] * len(searched.integer)
+    w = np.array([1.0, 30.0, 300.0, 3000.0])
+    tuned = as_zpk(searched.design(np.array(row)).controller).freqresp(w)
+    page = as_zpk(build_design(family, plant, START_CASES[family], analyze=False).controller).freqresp(w)
+    assert np.max(np.abs(tuned / page - 1)) < 1e-12
+
+
+@pytest.mark.parametrize("family", ["pd", "lead_lag"])
+def test_tune_every_family(session, family):
+    job = _finished(session, session.tune({"family": family, "params": START_CASES[family]}))
+    result = session.evaluate({"family": family, "params": job["result"]["params"]})
+    assert all(check["pass"] for check in result["specs"]) == job["result"]["meets_specs"]
 
 
 def test_lab_file_gives_rig_gap_and_specs(tmp_path):
@@ -229,3 +271,21 @@ def test_band_sets_the_continuous_settling_band_too(session):
                    "--json")
     assert five["metrics"]["settling_time_s"] == pytest.approx(ref["step"]["settling_time_s"], rel=1e-6)
     assert five["analysis"]["step"]["settling_band"] == five["sampled"]["step"]["settling_band"] == 0.05
+
+
+def test_specs_of_the_request_are_checked_and_validated_as_the_cli(session):
+    result = session.evaluate({**REQUEST, "specs": {"overshoot_pct": 1.0, "cmax_db": 80.0, "ms_max_db": None}})
+    checks = {c["name"]: c for c in result["specs"]}
+    assert checks["overshoot_pct"]["limit"] == 1.0
+    assert checks["overshoot_pct"]["pass"] == (checks["overshoot_pct"]["value"] <= 1.0)
+    assert checks["cmax_db"]["value"] == pytest.approx(result["metrics"]["hinf_db"], rel=1e-12)
+    assert checks["cmax_db"]["pass"] == (result["metrics"]["hinf_db"] <= 80.0)
+    assert "ms_max_db" not in checks and result["spec_limits"]["ms_max_db"] is None
+    with pytest.raises(FieldError) as info:
+        session.evaluate({**REQUEST, "specs": {"overshoot_pct": -1}})
+    assert info.value.field == "specs.overshoot_pct"
+    cli = cli_error("design", "auto", "--kind", "bmethod", "--rig", "mcgill-2015", "--overshoot", "-1")
+    assert cli == f"maglab: error: {info.value}"
+    with pytest.raises(FieldError) as info:
+        session.evaluate({**REQUEST, "specs": {"period_s": 1}})
+    assert info.value.field == "specs"

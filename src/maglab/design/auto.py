@@ -38,7 +38,7 @@ from maglab.discrete.loop import analyze_discrete_loop
 from maglab.discrete.sampling import SamplingRuleWarning
 from maglab.errors import AnalysisError, DesignError, DiscretizationError
 from maglab.lti.zpk import as_zpk, zpk
-from maglab.validate import check_choice, check_int
+from maglab.validate import check_choice, check_int, check_real
 
 KINDS = ("pd", "pid", "lead", "bmethod")                      # the classic designers (the report's and CLI's set)
 ALL_KINDS = KINDS + ("bmethod-i", "bmethod-w")                # also accepted by auto_design
@@ -459,12 +459,32 @@ def _check_specs(specs):
                           "sampled loop. Got None instead.")
 
 
-def _search(family, screen, specs, seed, progress, label, generations=GENERATIONS):
-    """Differential evolution over each integer combination; returns (x rows, costs) of every screened candidate."""
+def _start_coordinates(family, start, free, bounds):
+    """The search coordinates of the ``start`` parameters (name -> value) on the ``free`` axes, inside ``bounds``."""
+    unknown = sorted(set(start) - set(family.names))
+    if unknown:
+        raise DesignError(f"The 'start' parameter of {OWNER} has unknown names {', '.join(unknown)} (allowed: "
+                          f"{', '.join(family.names)}).")
+    x0 = []
+    for i, (lo, hi) in zip(free, bounds):
+        name = family.names[i]
+        if name not in start:
+            raise DesignError(f"The 'start' parameter of {OWNER} must give '{name}'. Got {sorted(start)} instead.")
+        value = check_real(start[name], f"start.{name}", OWNER, DesignError)
+        if family.log[i]:
+            value = math.log10(check_real(value, f"start.{name}", OWNER, DesignError, minimum=0.0, strict_min=True))
+        x0.append(min(max(value, lo), hi))
+    return np.array(x0)
+
+
+def _search(family, screen, specs, seed, progress, label, generations=GENERATIONS, start=None):
+    """Differential evolution over each integer combination (the ``start`` point, name -> value, a member of every
+    initial population); returns (x rows, costs) of every screened candidate."""
     free = [i for i, n in enumerate(family.names) if n not in family.integer]
     fixed = [i for i, n in enumerate(family.names) if n in family.integer]
     combos = [()] if not fixed else [(k,) for k in family.bounds[fixed[0]]]
     bounds = [family.search_bounds()[i] for i in free]
+    x0 = None if start is None else _start_coordinates(family, start, free, bounds)
     settling_ref = specs.settling_time_s or 1.0
     seen_x, seen_cost = [], []
 
@@ -492,7 +512,7 @@ def _search(family, screen, specs, seed, progress, label, generations=GENERATION
         scipy.optimize.differential_evolution(
             cost, bounds, rng=np.random.default_rng(seed + index), maxiter=generations,
             popsize=POPULATION_PER_PARAMETER, tol=0.0, polish=False, vectorized=True, updating="deferred",
-            init="sobol", callback=callback)
+            init="sobol", callback=callback, x0=x0)
     return np.concatenate(seen_x), np.concatenate(seen_cost)
 
 
@@ -527,7 +547,7 @@ def _judged_values(values, twin):
 
 
 def auto_design(kind, plant, specs, *, seed=0, progress=None, judge=None, prefilter=False,
-                generations=GENERATIONS):
+                generations=GENERATIONS, start=None):
     """Search the parameters of designer ``kind`` on ``plant`` so that its sampled loop meets ``specs``.
 
     Parameters
@@ -560,6 +580,10 @@ def auto_design(kind, plant, specs, *, seed=0, progress=None, judge=None, prefil
         Laplace transform vanishes at p, so the error changes sign); F removes that limit.
     generations : int
         Generations of the differential evolution per structure (default :data:`GENERATIONS`).
+    start : dict, optional
+        A starting point, ``{name: value}`` over the search's non-integer names (``bounds`` of the result; e.g.
+        ``loop_dc_gain``, ``omega2_rad_s``, ... for Method B): a member of every initial population (clipped into
+        the bounds), so the search returns a design at least as good on the screen as the start.
 
     Returns
     -------
@@ -587,7 +611,10 @@ def auto_design(kind, plant, specs, *, seed=0, progress=None, judge=None, prefil
                            sensor_bandwidth_Hz=specs.sensor_bandwidth_Hz, continuous_plant=design_plant)
     progress(f"auto {kind}: searching {', '.join(family.names)} at T = {period * 1e3:g} ms")
     generations = check_int(generations, "generations", OWNER, DesignError, minimum=1, maximum=1000)
-    xs, costs = _search(family, screen, specs, seed, progress, f"auto {kind}", generations)
+    if start is not None and not isinstance(start, dict):
+        raise DesignError(f"The 'start' parameter of {OWNER} must be a dict of parameter values or None. "
+                          f"Got {start!r} instead.")
+    xs, costs = _search(family, screen, specs, seed, progress, f"auto {kind}", generations, start)
     order = np.argsort(costs, kind="stable")
     best_radius = float(np.min(np.where(costs >= 1e7, costs - 1e7, np.inf), initial=np.inf))
     wanted = JUDGED_COUNT if judge is not None else VERIFY_COUNT

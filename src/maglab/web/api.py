@@ -43,6 +43,8 @@ MAX_FREQUENCY_POINTS = 20000
 MAX_STEP_POINTS = 20000
 _NAMED = re.compile(r"^The '([A-Za-z0-9_\-\[\].]+)' (?:parameter|field|expression)")
 EXPORT_FORMATS = ("design_json", "design_toml", "equations", "c", "coefficients_json", "report_markdown")
+SPEC_LIMITS = ("settling_time_s", "overshoot_pct", "pm_min_deg", "gm_min_db", "ms_max_db", "cmax_db",
+               "peak_voltage_per_mm_V", "steady_state_error")   # the Specs limits the page edits
 SPEC_VALUE_KEYS = {"pm_min_deg": "phase_margin_deg", "gm_min_db": "gain_margin_db", "ms_max_db": "ms_db"}
 TWIN_SERIES = ("time_s", "reference_m", "gap_m", "control_V", "driver_input_V")
 
@@ -204,8 +206,25 @@ class DesignerSession:
         return Evaluated(plant=plant, design=design, loop=loop, deq=deq, sampled=sampled, request=request,
                          samples=samples)
 
-    def _spec_checks(self, ev):
-        """Pass/fail of every limit of the session's specs, on the sampled loop (Specs' convention: the 1 mm peak
+    def request_specs(self, request):
+        """The session's specs with the request's ``specs`` object ``{NAME: limit or null}`` over them (NAME one
+        of :data:`SPEC_LIMITS`), validated by :class:`~maglab.design.specs.Specs` (the CLI's messages); the error's
+        field is ``specs.NAME``."""
+        changes = request.get("specs") if isinstance(request, dict) else None
+        if changes is None:
+            return self.specs
+        if not isinstance(changes, dict):
+            raise FieldError(f"The 'specs' parameter of {DESIGNER} must be an object. Got {changes!r} instead.",
+                             "specs")
+        for name in changes:
+            if name not in SPEC_LIMITS:
+                raise FieldError(f"Unknown specification '{name}' in {DESIGNER} (allowed: "
+                                 f"{', '.join(SPEC_LIMITS)}).", "specs")
+        with field_errors("specs", {name: f"specs.{name}" for name in SPEC_LIMITS}):
+            return self.specs.replace(**changes)
+
+    def _spec_checks(self, ev, specs):
+        """Pass/fail of every limit of ``specs``, on the sampled loop (Specs' convention: the 1 mm peak
         voltage from the sampled step's controller output), Cmax = ||C||inf of the continuous controller."""
         analysis, sampled = ev.design.analysis, ev.sampled
         if not sampled.stable:
@@ -225,9 +244,9 @@ class DesignerSession:
                   "phase_margin_deg": np.nan if freq.phase_margin_deg is None else freq.phase_margin_deg,
                   "gain_margin_db": min(-lower, upper), "ms_db": finite(freq.Ms_db)}
         out = []
-        for name, amount in excess(self.specs, values).items():
+        for name, amount in excess(specs, values).items():
             key = SPEC_VALUE_KEYS.get(name, name)
-            out.append({"name": name, "limit": getattr(self.specs, name), "value": values[key],
+            out.append({"name": name, "limit": getattr(specs, name), "value": values[key],
                         "pass": bool(float(amount) == 0.0)})
         return out
 
@@ -252,6 +271,7 @@ class DesignerSession:
 
     def evaluate(self, request):
         """``POST /api/evaluate``: the design's analyses, metrics, spec checks and every plotted curve."""
+        specs = self.request_specs(request)
         ev = self._evaluate(request)
         a = ev.design.analysis
         w_marker = _number(request, "marker_w_rad_s", a.margins.w_c_rad_s or 100.0, check_positive)
@@ -271,7 +291,8 @@ class DesignerSession:
         ks_range = ev.design.parameters.get("ks_range")
         return {"analysis": a.to_dict(), "sampled": ev.sampled.to_dict(), "expression": ev.design.expression,
                 "plant_expression": ev.plant.expression, "parameters": ev.design.parameters,
-                "ks_range": ks_range, "metrics": self._metrics(ev, mark), "specs": self._spec_checks(ev),
+                "ks_range": ks_range, "metrics": self._metrics(ev, mark), "specs": self._spec_checks(ev, specs),
+                "spec_limits": specs.to_dict(),
                 "marker": mark, "circles": circles(a.margins.Ms, a.margins.Mt),
                 "frequency": frequency_curves(ev.loop, points), "step": steps, "notes": list(ev.design.notes)}
 
@@ -314,7 +335,8 @@ class DesignerSession:
         data = design_record(ev)
         if fmt == "report_markdown":
             mark = marker(ev.loop, ev.design.analysis.margins.w_c_rad_s or 100.0)
-            text = report_section(data, self._metrics(ev, mark), self._spec_checks(ev), ev.sampled.step.settling_band)
+            text = report_section(data, self._metrics(ev, mark), self._spec_checks(ev, self.request_specs(request)),
+                                  ev.sampled.step.settling_band)
             return {"format": fmt, "files": {"design.md": text}}
         text = json.dumps(data, indent=2) + "\n" if fmt == "design_json" else tomli_w.dumps(data)
         return {"format": fmt, "files": {f"design.{fmt.split('_')[1]}": text}}
@@ -328,7 +350,7 @@ class DesignerSession:
             raise FieldError(f"The 'name' parameter of {DESIGNER} must be a text of at most 80 characters. "
                              f"Got {name!r} instead.", "name")
         entry = {"name": name, "record": design_record(ev), "metrics": self._metrics(ev, mark),
-                 "specs": self._spec_checks(ev)}
+                 "specs": self._spec_checks(ev, self.request_specs(request))}
         with self._lock:
             if len(self._stored) >= MAX_STORED_DESIGNS:
                 raise FieldError(f"At most {MAX_STORED_DESIGNS} designs can be stored in one session.", "name")
@@ -336,9 +358,9 @@ class DesignerSession:
         return self.stored()
 
     def tune(self, request):
-        """``POST /api/tune``: start :func:`maglab.design.auto.auto_design` of the request's family (Method B or PID)
-        on its plant, under the session's specs at the request's period and delay; returns the job
-        ``{id, done, message, result, error}``."""
+        """``POST /api/tune``: start :func:`maglab.design.auto.auto_design` of the request's family on its plant
+        from its parameters (:func:`maglab.web.tune.start_point`), under the request's specs at its period and
+        delay; returns the job ``{id, done, message, start, notes, result, error}``."""
         if not isinstance(request, dict):
             raise FieldError(f"The request of {DESIGNER} must be a JSON object. Got {request!r} instead.", "request")
         plant = self.plant(request.get("plant"))
@@ -346,9 +368,9 @@ class DesignerSession:
         delay = request.get("delay_samples", 0)
         with field_errors("delay_samples"):
             delay = check_int(delay, "delay_samples", DESIGNER, DesignError, minimum=0, maximum=10)
+        specs = self.request_specs(request).replace(period_s=period, delay_samples=delay)
         with field_errors("family"):
-            return self._tune_jobs.start(request.get("family", "bmethod"), plant.tf,
-                                         self.specs.replace(period_s=period, delay_samples=delay))
+            return self._tune_jobs.start(request.get("family", "bmethod"), plant.tf, specs, request.get("params", {}))
 
     def tune_status(self, request):
         """``POST /api/tune/status`` with ``{"job": ID}``: the job's progress and, once done, the tuned ``params``."""

@@ -94,6 +94,49 @@ function paramRow(p, value, container) {
   row.param = p;
 }
 
+// Specification limits (Specs' names; null = no limit), checked on the sampled loop by the server.
+const SPECS = [
+  ["settling_time_s", "settling time <= (s)"], ["overshoot_pct", "overshoot <= (%)"],
+  ["pm_min_deg", "phase margin >= (deg)"], ["gm_min_db", "gain margins >= (dB from 0 dB)"],
+  ["ms_max_db", "Ms <= (dB)"], ["cmax_db", "Cmax = ||C||inf <= (dB)"],
+  ["peak_voltage_per_mm_V", "peak |u| for 1 mm <= (V)"], ["steady_state_error", "static error <= (fraction)"],
+];
+function buildSpecControls() {
+  const table = $("#specs"); table.innerHTML = "";
+  for (const [name, label] of SPECS) {
+    const limit = state.session.specs[name];
+    const tr = table.insertRow(); tr.dataset.specRow = name;
+    tr.innerHTML = `<td><input type="checkbox" data-enable-spec="${name}" ${limit !== null ? "checked" : ""}></td>` +
+      `<td>${label}</td><td><input type="number" step="any" data-spec="${name}" value="${limit === null ? "" : limit}"></td>` +
+      `<td data-spec-check="${name}" data-pass=""></td>` +
+      `<td class="error" data-error-for="specs.${name}"></td>`;
+    const enable = tr.querySelector("[data-enable-spec]"), box = tr.querySelector("[data-spec]");
+    box.disabled = !enable.checked;
+    enable.addEventListener("change", () => { box.disabled = !enable.checked; schedule(); });
+    box.addEventListener("input", schedule);
+  }
+}
+function collectSpecs() {
+  const out = {};
+  for (const [name] of SPECS) {
+    const enable = $(`[data-enable-spec="${name}"]`), box = $(`[data-spec="${name}"]`);
+    out[name] = enable.checked ? numberOrText(box.value) : null;
+  }
+  return out;
+}
+function renderSpecs(r) {
+  for (const [name] of SPECS) {
+    const cell = $(`[data-spec-check="${name}"]`), check = r.specs.find(c => c.name === name);
+    cell.className = check === undefined ? "" : (check.pass ? "pass" : "fail");
+    cell.dataset.pass = check === undefined ? "" : String(check.pass);
+    cell.dataset.value = check === undefined || check.value === null ? "" : String(check.value);
+    cell.textContent = check === undefined ? "no limit" :
+      `${check.value === null ? "undefined" : +(+check.value).toPrecision(4)} ${check.pass ? "pass" : "FAIL"}`;
+  }
+  const unstable = r.specs.find(c => c.name === "stable");
+  $("#spec-stability").textContent = unstable ? "the sampled loop is unstable: every specification fails" : "";
+}
+
 function buildFamilyControls() {
   const family = state.session.families.find(f => f.name === $("[data-param=family]").value);
   const box = $("#params"); box.innerHTML = "";
@@ -115,6 +158,7 @@ function collect() {
   req.plant = rig ? {rig: $("[data-param=rig]").value, z0_m: numberOrText($("[data-role=number][data-param=z0_m]").value)}
                   : {expression: $("[data-param=plant_expression]").value};
   for (const p of LOOP_PARAMS) if (p.name !== "z0_m") req[p.name] = numberOrText($(`[data-role=number][data-param=${p.name}]`).value);
+  req.specs = collectSpecs();
   return req;
 }
 
@@ -153,6 +197,7 @@ function showError(error) {
   const box = $(`[data-error-for="${error.field}"]`) || $("#global-error");
   box.textContent = error.message;
   for (const input of $$(`[data-param="${error.field}"]`)) input.classList.add("invalid");
+  if (error.field.startsWith("specs.")) for (const input of $$(`[data-spec="${error.field.slice(6)}"]`)) input.classList.add("invalid");
   $("#status").dataset.status = "error"; $("#status").textContent = "error";
 }
 
@@ -168,13 +213,7 @@ function render(r) {
   for (const [key, label, scale, unit] of METRICS) {
     const tr = table.insertRow(); tr.insertCell().textContent = label; show(tr.insertCell(), key, r.metrics[key], scale, unit);
   }
-  const specs = $("#specs"); specs.innerHTML = "";
-  for (const s of r.specs) {
-    const li = document.createElement("li");
-    li.dataset.spec = s.name; li.dataset.pass = String(s.pass); li.className = s.pass ? "pass" : "fail";
-    li.textContent = `${s.name}: ${s.value === null ? "undefined" : +(+s.value).toPrecision(4)} (limit ${s.limit === null ? "none" : +(+s.limit).toPrecision(4)}) ${s.pass ? "pass" : "FAIL"}`;
-    specs.appendChild(li);
-  }
+  renderSpecs(r);
   const bar = $(".ks-range");
   if (bar && r.ks_range) {
     const p = $("[data-param-row=ks]").param;
@@ -202,9 +241,22 @@ function drawNyquist(r) {
         ctx.ellipse(X(c.center_re), Y(0), Math.abs(X(c.center_re + c.radius) - X(c.center_re)),
                     Math.abs(Y(c.radius) - Y(0)), 0, 0, 2 * Math.PI); ctx.stroke(); };
       circle(r.circles.Ms, "#d33"); circle(r.circles.Mt, "#3a3");
-      const msLimit = state.session.specs.ms_max_db;   // the spec's Ms circle: J must stay outside it
-      if (msLimit !== null) { ctx.setLineDash([5, 4]); circle({center_re: -1, radius: Math.pow(10, -msLimit / 20)},
-                                                               specColor("ms_max_db", r)); ctx.setLineDash([]); }
+      const lim = r.spec_limits;
+      ctx.setLineDash([5, 4]);
+      if (lim.ms_max_db !== null)   // the spec's Ms circle: J must stay outside it
+        circle({center_re: -1, radius: Math.pow(10, -lim.ms_max_db / 20)}, specColor("ms_max_db", r));
+      if (lim.pm_min_deg !== null) {   // the unit circle and the rays at -180 + PM: the crossover must lie beyond them
+        circle({center_re: 0, radius: 1}, "#bbb");
+        const a = Math.PI * (lim.pm_min_deg / 180 - 1);
+        ctx.strokeStyle = specColor("pm_min_deg", r); ctx.lineWidth = 1.5;
+        for (const sgn of [1, -1]) { ctx.beginPath(); ctx.moveTo(X(0), Y(0)); ctx.lineTo(X(Math.cos(a)), Y(sgn * Math.sin(a))); ctx.stroke(); }
+      }
+      ctx.setLineDash([]);
+      if (lim.gm_min_db !== null) {   // real-axis crossings must stay outside [-10^(GM/20), -10^(-GM/20)]
+        ctx.strokeStyle = specColor("gm_min_db", r); ctx.lineWidth = 4; ctx.beginPath();
+        ctx.moveTo(X(-Math.pow(10, lim.gm_min_db / 20)), Y(0)); ctx.lineTo(X(-Math.pow(10, -lim.gm_min_db / 20)), Y(0)); ctx.stroke();
+        ctx.lineWidth = 1;
+      }
       ctx.fillStyle = "#000"; ctx.fillRect(X(-1) - 3, Y(0) - 3, 6, 6);
       const arrow = (x0, y0, x1, y1, color) => { ctx.strokeStyle = color; ctx.lineWidth = 2; ctx.beginPath();
         ctx.moveTo(X(x0), Y(y0)); ctx.lineTo(X(x1), Y(y1)); ctx.stroke(); };
@@ -218,7 +270,11 @@ function drawNyquist(r) {
 function drawBode(r) {
   const f = r.frequency, w = f.w_rad_s, b = f.bode;
   const colors = {J: "#1f5fbf", C: "#999", S: "#d33", T: "#3a3"};
-  Plots.draw($("#bode-mag"), {xlog: true, series: Object.keys(colors).map(k => ({x: w, y: b[k].mag_db, color: colors[k], label: k}))});
+  const series = Object.keys(colors).map(k => ({x: w, y: b[k].mag_db, color: colors[k], label: k}));
+  const cmax = r.spec_limits.cmax_db, ms = r.spec_limits.ms_max_db;   // limits on |C| and |S|
+  if (cmax !== null) series.push({x: [w[0], w[w.length - 1]], y: [cmax, cmax], color: specColor("cmax_db", r), dash: [6, 3], label: "Cmax limit"});
+  if (ms !== null) series.push({x: [w[0], w[w.length - 1]], y: [ms, ms], color: specColor("ms_max_db", r), dash: [2, 3], label: "Ms limit"});
+  Plots.draw($("#bode-mag"), {xlog: true, series});
   Plots.draw($("#bode-phase"), {xlog: true, series: ["J", "C"].map(k => ({x: w, y: b[k].phase_deg, color: colors[k], label: k}))});
 }
 
@@ -228,7 +284,7 @@ function drawSteps(r) {
   if (s.sampled) series.push({x: s.sampled.t_s, y: s.sampled.y, color: "#d80", step: true, dots: true, label: "sampled"});
   if (fin !== null) for (const k of [1 - band, 1 + band])
     series.push({x: [s.t_s[0], s.t_s[s.t_s.length - 1]], y: [fin * k, fin * k], color: "#aaa", dash: [3, 3]});
-  const spec = state.session.specs, t = s.t_s, end = t[t.length - 1];
+  const spec = r.spec_limits, t = s.t_s, end = t[t.length - 1];
   if (spec.overshoot_pct !== null && fin !== null) series.push({x: [t[0], end], y: Array(2).fill(fin * (1 + spec.overshoot_pct / 100)),
     color: specColor("overshoot_pct", r), dash: [6, 3], label: "overshoot limit"});
   const yTop = Math.max(...s.y.filter(v => v !== null)), yLow = Math.min(0, ...s.y.filter(v => v !== null));
@@ -350,6 +406,7 @@ async function start() {
   const defaults = {z0_m: s.z0_m, period_s: s.period_s, band: s.specs.settling_band};
   for (const p of LOOP_PARAMS) paramRow(p, defaults[p.name] ?? p.default, $(p.target || "#loop-params"));
   buildFamilyControls();
+  buildSpecControls();
   $("[data-param=family]").addEventListener("change", () => { buildFamilyControls(); schedule(); });
   for (const e of $$("input[name=plant_kind], [data-param=rig]")) e.addEventListener("change", schedule);
   $("[data-param=plant_expression]").addEventListener("change", schedule);
