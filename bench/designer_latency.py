@@ -7,8 +7,9 @@ Debian's headless chromium (Playwright, executable /usr/bin/chromium), sets Meth
 k = 3, omega2 = 490 on the rig's plant at its gap (1,000 frequency points, a 2,000-sample step: the page's
 defaults), then moves the Ks slider ``--moves`` times (one move, wait for the redraw, the next). The latency of a
 move is the page's own measure: from the slider's input event to the end of the redraw (request, analysis,
-JSON, every plot). Prints p50/p95/max (and the server's share, from its Server-Timing header), then a burst of
-20 moves fired at once (coalescing: how many requests they cost), and writes screenshots (the designer; the
+JSON, every plot). Prints p50/p95/max (and the server's share, from its Server-Timing header: wall time and the
+request thread's CPU time, the figure that a loaded machine disturbs least), then a burst of 20 moves fired in
+one task (coalescing: how many requests they cost, 2 when the page merges them), and writes screenshots (the designer; the
 designer after a twin run) into ``--screenshots``.
 """
 
@@ -27,6 +28,10 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-backg
 SETTLED = "n => { const s = window.maglabDesigner; return s.updates > n && !s.inFlight && !s.dirty; }"
 # Ks slider positions (log slider 1..5000 over 1000 steps): 480..560 is Ks = 59..118, inside the Nyquist range.
 POSITIONS = list(range(480, 561, 4))
+
+
+BURST = ("positions => { const el = document.querySelector('input[type=range][data-param=ks]'); "
+         "for (const p of positions) { el.value = p; el.dispatchEvent(new Event('input')); } }")
 
 
 def percentile(values, q):
@@ -62,17 +67,17 @@ def main():
                 before = page.evaluate("window.maglabDesigner.updates")
                 page.fill(f"input[type=number][data-param={name}]", str(value))
                 settle(page, before)
-            latencies, server = [], []
+            latencies, server, cpu = [], [], []
             for i in range(args.moves):
                 before = page.evaluate("window.maglabDesigner.updates")
                 move_ks(page, POSITIONS[i % len(POSITIONS)])
                 settle(page, before)
                 latencies.append(page.evaluate("window.maglabDesigner.latencies.at(-1)"))
                 server.append(page.evaluate("window.maglabDesigner.serverTimes.at(-1)"))
+                cpu.append(page.evaluate("window.maglabDesigner.serverCpu.at(-1)"))
             errors = page.evaluate("window.maglabDesigner.errors")
             before = page.evaluate("window.maglabDesigner.updates")
-            for position in POSITIONS[:20]:
-                move_ks(page, position)
+            page.evaluate(BURST, POSITIONS[:20])
             settle(page, before)
             burst = page.evaluate("window.maglabDesigner.updates") - before
             for name, value in (("ks", 80), ("marker_w_rad_s", 120)):
@@ -94,7 +99,9 @@ def main():
     print(f"{len(latencies)} slider moves (errors: {errors}): p50 {statistics.median(latencies):.0f} ms, "
           f"p95 {percentile(latencies, 0.95):.0f} ms, max {max(latencies):.0f} ms")
     print(f"  of which the server (request to JSON bytes, its Server-Timing): p50 {statistics.median(server):.0f} ms, "
-          f"p95 {percentile(server, 0.95):.0f} ms")
+          f"p95 {percentile(server, 0.95):.0f} ms; its CPU time p50 {statistics.median(cpu):.0f} ms, "
+          f"p95 {percentile(cpu, 0.95):.0f} ms")
+    print(f"load average during the run: {os.getloadavg()[0]:.1f} (1 min)")
     print(f"burst of 20 moves fired at once: {burst} requests (coalesced, never queued)")
 
 

@@ -259,7 +259,7 @@ def test_twin_is_the_report_s_scenario_on_the_rig(session):
     assert twin["metrics"]["settling_time_2pct_s"] == pytest.approx(direct["settling_time_2pct_s"], rel=1e-12)
     assert twin["metrics"]["overshoot_pct"] == pytest.approx(direct["overshoot_pct"], rel=1e-12)
     assert twin["series"]["gap_m"][0] == pytest.approx(rig.z0_m, rel=1e-6)
-    assert len(twin["linear"]["gap_m"]) == len(twin["linear"]["time_s"]) > 10
+    assert len(twin["linear"]["gap_m"]) == len(twin["linear"]["time_s"]) == len(twin["linear"]["control_V"]) > 10
     with pytest.raises(FieldError) as info:
         session.twin(REQUEST)
     assert info.value.field == "plant"

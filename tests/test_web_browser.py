@@ -184,11 +184,19 @@ def test_bad_expression_shows_its_error_and_the_page_keeps_working(page):
     assert metric(page, "settling_time_s") > 0 and page.locator("#status").text_content() == "up to date"
 
 
-def test_tune_loads_a_design_meeting_the_specs(page):
+@pytest.mark.parametrize("family, moved", [("bmethod", "ks"), ("lead_lag", "gain")])
+def test_tune_loads_its_design_from_the_current_point(page, family, moved):
     page.check("input[data-param=plant_kind][value=rig]")
     before = updates(page)
     page.dispatch_event("input[data-param=plant_kind][value=rig]", "change")
     settle(page, before)
+    if family != "bmethod":
+        before = updates(page)
+        page.select_option("select[data-param=family]", family)
+        settle(page, before)
+    start = float(page.input_value(f"input[type=number][data-param={moved}]"))
+    messages = []
+    page.on("response", lambda r: messages.append(r.json()["message"]) if r.url.endswith("/api/tune/status") else None)
     before = updates(page)
     page.click("#tune")
     page.wait_for_function("() => ['done', 'error'].includes(document.querySelector('#tune-progress').dataset.tune)",
@@ -196,9 +204,47 @@ def test_tune_loads_a_design_meeting_the_specs(page):
     assert page.locator("#tune-progress").get_attribute("data-tune") == "done"
     settle(page, before)
     text = page.locator("#tune-progress").text_content()
-    passes = page.locator("#specs li").evaluate_all("items => items.map(li => li.dataset.pass)")
+    passes = page.locator("[data-spec-check]").evaluate_all(
+        "cells => cells.filter(c => c.dataset.pass !== '').map(c => c.dataset.pass)")
     assert passes and (all(p == "true" for p in passes) == text.startswith("meets the specs"))
-    assert float(page.input_value("input[type=number][data-param=ks]")) != 80
+    assert float(page.input_value(f"input[type=number][data-param={moved}]")) != start
+    assert messages   # the progress was polled and shown
+
+
+def test_specs_are_edited_with_pass_fail_colours_and_the_cli_s_messages(page):
+    overshoot = float(page.locator("[data-spec-check=overshoot_pct]").get_attribute("data-value"))
+    assert overshoot == pytest.approx(metric(page, "sampled_overshoot_pct"), rel=1e-12)
+    for limit, verdict, color in ((2 * overshoot, "true", "#2a2"), (overshoot / 2, "false", "#d22")):
+        before = updates(page)
+        page.fill("input[data-spec=overshoot_pct]", str(limit))
+        settle(page, before)
+        cell = page.locator("[data-spec-check=overshoot_pct]")
+        assert cell.get_attribute("data-pass") == verdict
+        assert cell.get_attribute("class") == ("pass" if verdict == "true" else "fail")
+        assert page.evaluate("specColor('overshoot_pct', window.maglabDesigner.last)") == color
+    before = updates(page)
+    page.uncheck("input[data-enable-spec=overshoot_pct]")
+    settle(page, before)
+    assert page.locator("[data-spec-check=overshoot_pct]").get_attribute("data-pass") == ""
+    before = updates(page)
+    page.check("input[data-enable-spec=cmax_db]")
+    page.fill("input[data-spec=cmax_db]", "-5")   # any dB value is a valid limit: it fails
+    settle(page, before)
+    assert page.locator("[data-spec-check=cmax_db]").get_attribute("data-pass") == "false"
+    before = updates(page)
+    page.fill("input[data-spec=settling_time_s]", "-1")
+    settle(page, before)
+    shown = page.locator("[data-error-for='specs.settling_time_s']").text_content()
+    status, _, err = cli("design", "auto", "--kind", "bmethod", "--rig", "mcgill-2015", "--settling-time", "-1")
+    assert status == 2 and err == f"maglab: error: {shown}"
+    assert "invalid" in page.locator("input[data-spec=settling_time_s]").get_attribute("class")
+    set_number(page, "ks", 90)   # the page keeps working: the bad limit still holds the update back
+    assert page.locator("[data-error-for='specs.settling_time_s']").text_content() == shown
+    before = updates(page)
+    page.fill("input[data-spec=settling_time_s]", "0.3")
+    settle(page, before)
+    assert page.locator("[data-error-for='specs.settling_time_s']").text_content() == ""
+    assert page.locator("[data-spec-check=settling_time_s]").get_attribute("data-pass") in ("true", "false")
 
 
 def test_run_on_the_twin_shows_its_metrics(page, server):
@@ -213,3 +259,19 @@ def test_run_on_the_twin_shows_its_metrics(page, server):
     direct = server.session.twin({"family": "bmethod", "params": {"ks": 80, "omega2_rad_s": 490, "k": 3}})["metrics"]
     assert metric(page, "twin_overshoot_pct") == pytest.approx(direct["overshoot_pct"], rel=1e-12)
     assert metric(page, "twin_settling_time_2pct_s") == pytest.approx(direct["settling_time_2pct_s"], rel=1e-12)
+
+
+def test_a_burst_of_changes_is_coalesced_into_one_more_request(page, server):
+    """20 slider moves in one task: the first is sent, the 19 others merge into one request with the last value."""
+    sent = []
+    page.on("request", lambda r: sent.append(json.loads(r.post_data)) if r.url.endswith("/api/evaluate") else None)
+    before = updates(page)
+    page.evaluate("positions => { const el = document.querySelector('input[type=range][data-param=ks]'); "
+                  "for (const p of positions) { el.value = p; el.dispatchEvent(new Event('input')); } }",
+                  list(range(480, 560, 4)))
+    settle(page, before)
+    assert updates(page) - before == 2 and len(sent) == 2
+    last = float(page.input_value("input[type=number][data-param=ks]"))
+    assert sent[-1]["params"]["ks"] == last != sent[0]["params"]["ks"]
+    direct = server.session.evaluate({**sent[-1], "arrays": None})["metrics"]
+    assert metric(page, "settling_time_s") == pytest.approx(direct["settling_time_s"], rel=1e-12)

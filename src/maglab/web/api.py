@@ -311,7 +311,8 @@ class DesignerSession:
         linear = None
         if ev.sampled.stable:
             samples = sampled_step(ev.deq, ev.plant.tf, ev.sampled.delay_samples, duration)
-            linear = {"time_s": 0.05 + samples["t_s"], "gap_m": rig.z0_m + step_m * samples["y"]}
+            linear = {"time_s": 0.05 + samples["t_s"], "gap_m": rig.z0_m + step_m * samples["y"],
+                      "control_V": step_m * samples["u_per_unit"]}
         return {"metrics": result.metrics.to_dict(), "warnings": list(result.warnings),
                 "series": {name: result.series[name] for name in TWIN_SERIES if name in result.series},
                 "linear": linear, "z0_m": rig.z0_m, "step_m": step_m}

@@ -275,7 +275,7 @@ function drawBode(r) {
   if (cmax !== null) series.push({x: [w[0], w[w.length - 1]], y: [cmax, cmax], color: specColor("cmax_db", r), dash: [6, 3], label: "Cmax limit"});
   if (ms !== null) series.push({x: [w[0], w[w.length - 1]], y: [ms, ms], color: specColor("ms_max_db", r), dash: [2, 3], label: "Ms limit"});
   Plots.draw($("#bode-mag"), {xlog: true, series});
-  Plots.draw($("#bode-phase"), {xlog: true, series: ["J", "C"].map(k => ({x: w, y: b[k].phase_deg, color: colors[k], label: k}))});
+  Plots.draw($("#bode-phase"), {xlog: true, series: Object.keys(colors).map(k => ({x: w, y: b[k].phase_deg, color: colors[k], label: k}))});
 }
 
 function drawSteps(r) {
@@ -329,6 +329,9 @@ async function runTwin() {
                     {x: t.series.time_s, y: t.series.reference_m, color: "#aaa", dash: [3, 3], label: "reference"}];
     if (t.linear) series.push({x: t.linear.time_s, y: t.linear.gap_m, color: "#d80", step: true, label: "sampled linear"});
     Plots.draw($("#twin-plot"), {series});
+    const control = [{x: t.series.time_s, y: t.series.control_V, color: "#1f5fbf", step: true, label: "twin u (V)"}];
+    if (t.linear) control.push({x: t.linear.time_s, y: t.linear.control_V, color: "#d80", step: true, label: "sampled linear u"});
+    Plots.draw($("#twin-control"), {series: control});
     const table = $("#twin-metrics"); table.innerHTML = "";
     for (const [key, label, scale, unit] of [["settling_time_2pct_s", "twin settling (2 %)", 1e3, "ms"],
         ["overshoot_pct", "twin overshoot", 1, "%"], ["peak_control_V", "twin peak control", 1, "V"],
