@@ -206,3 +206,13 @@ def test_prefilter_shapes_the_sampled_step_like_the_continuous_one():
     assert with_f.step.settling_time_s == pytest.approx(continuous.settling_time_s, rel=0.02)
     assert without.step.overshoot_pct > 90.0 > with_f.step.overshoot_pct + 20.0   # the loop alone overshoots
     assert with_f.frequency.phase_margin_deg == without.frequency.phase_margin_deg
+
+
+def test_sample_plant_is_remembered_read_only():
+    from maglab.discrete.loop import sample_plant
+    from maglab.lti import as_system
+    plant = as_system("zpk([], [30.51, -31.34, -184.38], -7817.5)", "plant").to_tf()
+    first = sample_plant(plant, 0.01)
+    assert sample_plant(plant, 0.01) is first and sample_plant(plant, 0.01, 1) is not first
+    with pytest.raises(ValueError):
+        first.statespace[0][0, 0] = 0.0

@@ -131,3 +131,12 @@ def test_analyze_uses_the_prefiltered_reference_response():
     filtered = analyze(Loop(loop=J, prefilter=parse_zpk("1/(0.02*s+1)"))).step
     assert filtered.final_value == pytest.approx(plain.final_value, rel=1e-12)
     assert filtered.overshoot_pct < plain.overshoot_pct and filtered.rise_time_s > plain.rise_time_s
+
+
+def test_feedback_poles_are_remembered_as_copies():
+    from maglab.lti.zpk import feedback_poles, zpk
+    loop = zpk([-10.0], [1.0, -50.0], 200.0)
+    poles = feedback_poles(loop)
+    poles[0] = 123.0
+    again = feedback_poles(zpk([-10.0], [1.0, -50.0], 200.0))
+    assert 123.0 not in again and np.all(again.real < 0)

@@ -2,6 +2,7 @@
 field and the CLI's message, the token and host checks, export reloaded by maglab analyze, store/compare."""
 
 import argparse
+import base64
 import contextlib
 import http.client
 import io
@@ -289,3 +290,26 @@ def test_specs_of_the_request_are_checked_and_validated_as_the_cli(session):
     with pytest.raises(FieldError) as info:
         session.evaluate({**REQUEST, "specs": {"period_s": 1}})
     assert info.value.field == "specs"
+
+
+def test_packed_arrays_are_the_plain_ones(server):
+    plain = json.loads(_request(server, "POST", "/api/evaluate", REQUEST, {"X-Maglab-Token": server.token})[1])
+    status, body = _request(server, "POST", "/api/evaluate", {**REQUEST, "arrays": "base64"},
+                            {"X-Maglab-Token": server.token})
+    packed = json.loads(body)
+    assert status == 200
+    for path in (("frequency", "w_rad_s"), ("frequency", "nyquist", "im"), ("frequency", "bode", "S", "mag_db"),
+                 ("step", "y"), ("step", "sampled", "control_V")):
+        a, b = plain, packed
+        for key in path:
+            a, b = a[key], b[key]
+        decoded = np.frombuffer(base64.b64decode(b["f64"]), dtype="<f8")
+        assert decoded.tolist() == a
+    assert packed["metrics"] == plain["metrics"]
+
+
+def test_a_marker_change_reuses_the_analysis():
+    session = DesignerSession(load_rig("mcgill-2015"))
+    first = session._evaluate(REQUEST)
+    assert session._evaluate({**REQUEST, "marker_w_rad_s": 99.0, "step_m": 2e-3}).design is first.design
+    assert session._evaluate({**REQUEST, "params": {**TABLE41, "ks": 81}}).design is not first.design
