@@ -12,6 +12,7 @@ import numpy as np
 from maglab.design.base import as_tf
 from maglab.errors import DesignError
 from maglab.lti.grid import frequency_grid_rad_s, sign_change_roots
+from maglab.lti.memo import BoundedMemo, zpk_key
 from maglab.lti.zpk import Zpk, as_zpk, to_ss_arrays, zpk
 
 # A root with Re(r) >= -RHP_RTOL |r| counts as unstable / non-minimum-phase (imaginary-axis roots included).
@@ -106,18 +107,10 @@ def stabilizing_gain_range(loop_shape):
     j0 = as_zpk(loop_shape) if not isinstance(loop_shape, Zpk) else loop_shape
     if not j0.is_proper:
         raise DesignError("The loop shape is improper; no Nyquist gain range can be computed.")
-    key = (j0.zeros.tobytes(), j0.poles.tobytes(), float(j0.gain))
-    found = _GAIN_RANGES.get(key)
-    if found is None:
-        found = _gain_range(j0)
-        if len(_GAIN_RANGES) >= MAX_CACHED_GAIN_RANGES:
-            _GAIN_RANGES.clear()
-        _GAIN_RANGES[key] = found
-    return found
+    return _GAIN_RANGES.get(zpk_key(j0), lambda: _gain_range(j0))
 
 
-MAX_CACHED_GAIN_RANGES = 256
-_GAIN_RANGES = {}   # loop shape (zeros, poles, gain) -> GainRange: a Ks slider keeps the shape, so its range
+_GAIN_RANGES = BoundedMemo(256)   # loop shape -> GainRange: a Ks slider keeps the shape, so its range
 
 
 def _gain_range(j0):

@@ -30,6 +30,7 @@ from maglab.discrete.sampling import SamplingRuleCheck
 from maglab.discrete.sections import DifferenceEquation
 from maglab.errors import AnalysisError, DiscretizationError
 from maglab.lti import StepMetrics, frequency_metrics
+from maglab.lti.memo import BoundedMemo, zpk_key
 from maglab.lti.nyquist import nyquist_stability
 from maglab.lti.zpk import as_zpk, to_ss_arrays, zpk
 from maglab.validate import check_real
@@ -85,9 +86,8 @@ def plant_zpk_z(plant, period_s):
 
 
 DELAY_FRACTION_TOL = 1e-9   # a delay within this of a whole number of samples is that whole number
-MAX_CACHED_SAMPLED_PLANTS = 64
-_SAMPLED_PLANTS = {}   # sample_plant's results by (plant zeros, poles, gain, period, delay, sensor): a slider
-#                        moving the controller samples the same plant again and again (one expm each time)
+_SAMPLED_PLANTS = BoundedMemo(64)   # by (plant, period, delay, sensor): a slider moving the controller samples the
+#                                     same plant again and again (one expm each time)
 
 
 @dataclass(frozen=True)
@@ -146,14 +146,9 @@ def sample_plant(plant, period_s, delay_samples=0, sensor_bandwidth_Hz=None):
         P = as_zpk(plant)
     except AnalysisError as error:
         raise DiscretizationError(f"The 'plant' cannot be sampled: {error}") from None
-    key = (P.zeros.tobytes(), P.poles.tobytes(), float(P.gain), float(period_s), float(delay), sensor_bandwidth_Hz)
-    seen = _SAMPLED_PLANTS.get(key)
-    if seen is None:
-        seen = _sample(P, plant_zpk_z(P, period_s), float(period_s), delay, sensor_bandwidth_Hz)
-        if len(_SAMPLED_PLANTS) >= MAX_CACHED_SAMPLED_PLANTS:
-            _SAMPLED_PLANTS.clear()
-        _SAMPLED_PLANTS[key] = seen
-    return seen
+    return _SAMPLED_PLANTS.get((zpk_key(P), float(period_s), float(delay), sensor_bandwidth_Hz),
+                               lambda: _sample(P, plant_zpk_z(P, period_s), float(period_s), delay,
+                                               sensor_bandwidth_Hz))
 
 
 def _read_only(value):

@@ -14,6 +14,7 @@ import numpy as np
 import scipy.linalg
 
 from maglab.errors import AnalysisError
+from maglab.lti.memo import BoundedMemo, zpk_key
 
 # Two roots closer than this (relative) are the same root when cancelling a pole against a zero.
 CANCEL_RTOL = 1e-8
@@ -432,21 +433,13 @@ def _ss_parallel(first, second):
     return A, np.vstack([B1, B2]), np.hstack([C1, C2]), D1 + D2
 
 
-MAX_CACHED_FEEDBACK_POLES = 256
-_FEEDBACK_POLES = {}   # (zeros, poles, gain) -> polished closed-loop poles: one analysis asks for them many times
+_FEEDBACK_POLES = BoundedMemo(256)   # one analysis asks for the poles of the same loop many times
 
 
 def feedback_poles(loop):
     """Closed-loop poles of unity negative feedback around ``loop`` (eigenvalues of A - B C/(1+D)), polished;
     remembered by the loop's zeros, poles and gain (a copy is returned)."""
-    key = (loop.zeros.tobytes(), loop.poles.tobytes(), float(loop.gain))
-    poles = _FEEDBACK_POLES.get(key)
-    if poles is None:
-        poles = _feedback_poles(loop)
-        if len(_FEEDBACK_POLES) >= MAX_CACHED_FEEDBACK_POLES:
-            _FEEDBACK_POLES.clear()
-        _FEEDBACK_POLES[key] = poles
-    return poles.copy()
+    return _FEEDBACK_POLES.get(zpk_key(loop), lambda: _feedback_poles(loop)).copy()
 
 
 def _feedback_poles(loop):
