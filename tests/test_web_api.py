@@ -21,11 +21,11 @@ from maglab.design.auto import _FAMILIES as AUTO_FAMILIES
 from maglab.design.auto import auto_design, plant_scales
 from maglab.design.bmethod import bmethod
 from maglab.lti import as_system
+from maglab.lti.zpk import as_zpk
 from maglab.plant import linearize
 from maglab.report.twin import twin_scenario
 from maglab.rig import load_rig
 from maglab.sim.simulator import simulate
-from maglab.lti.zpk import as_zpk
 from maglab.web.api import DesignerSession, FieldError
 from maglab.web.families import build_design
 from maglab.web.tune import AUTO_KINDS, start_point

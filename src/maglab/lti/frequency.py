@@ -14,7 +14,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from maglab.errors import AnalysisError
-from maglab.lti.grid import frequency_grid_rad_s, refine_maximum, sign_change_roots, with_point
+from maglab.lti.grid import (
+    frequency_grid_rad_s,
+    refine_maximum,
+    sign_change_roots,
+    with_point,
+)
 from maglab.lti.norms import _on_axis
 from maglab.lti.zpk import Zpk, as_zpk, feedback_poles
 
