@@ -214,11 +214,14 @@ def frequency_metrics(J):
     cl = Zpk(np.array([], dtype=complex), cl_poles, 1.0)
     w = frequency_grid_rad_s(J, cl)
 
+    j_w = J.freqresp(w)   # J on the grid once: every crossing and peak search below starts from it
+    s_w, t_w = sensitivity_magnitude(j_w), complementary_magnitude(j_w)
+
     def mag_s(x):
-        return sensitivity_magnitude(J.freqresp(x))
+        return s_w if x is w else sensitivity_magnitude(J.freqresp(x))
 
     def mag_t(x):
-        return complementary_magnitude(J.freqresp(x))
+        return t_w if x is w else complementary_magnitude(J.freqresp(x))
 
     with_point(mag_s, lambda x: _s_at(_loop_at(J, x)))
     with_point(mag_t, lambda x: _t_at(_loop_at(J, x)))
@@ -228,7 +231,7 @@ def frequency_metrics(J):
     w_b = _level_crossings(mag_s, w, 1.0)
     w_bs = _level_crossings(mag_s, w, INV_SQRT2)
     w_bt = _level_crossings(mag_t, w, INV_SQRT2)
-    points = _table_1_1(J, w, mag_s, mag_t, w_s, w_t)
+    points = _table_1_1(J, w, j_w, mag_s, mag_t, w_s, w_t)
     gm = min(gms, key=lambda m: abs(m.db)) if gms else None
     pm = min(pms, key=lambda m: abs(m.deg)) if pms else None
     return FrequencyMetrics(
@@ -241,11 +244,14 @@ def frequency_metrics(J):
         w_BT_rad_s=w_bt[-1] if w_bt else None, table_1_1_rad_s=points)
 
 
-def _table_1_1(J, w, mag_s, mag_t, w_s, w_t):
+def _table_1_1(J, w, j_w, mag_s, mag_t, w_s, w_t):
     """Every frequency of thesis Table 1.1 (all crossings, rad/s): w_t, w_BT (|T| = 1/sqrt2), w_C (|J| = 1),
-    w_C+ (|T| = 1/2), w_C- (|S| = 1/2), w_B (|S| = 1), w_LS (|S| = |J|), w_BS (|S| = 1/sqrt2), w_S, w_A (|T| = 1)."""
+    w_C+ (|T| = 1/2), w_C- (|S| = 1/2), w_B (|S| = 1), w_LS (|S| = |J|), w_BS (|S| = 1/sqrt2), w_S, w_A (|T| = 1).
+    ``j_w`` is J on the grid ``w``."""
+    abs_j_w = np.abs(j_w)
+
     def mag_j(x):
-        return np.abs(J.freqresp(x))
+        return abs_j_w if x is w else np.abs(J.freqresp(x))
 
     with_point(mag_j, lambda x: abs(_loop_at(J, x)))
 
