@@ -1,6 +1,6 @@
 """Update latency of the designer, measured in the browser (issue 13: <= 100 ms at p95 is the goal).
 
-    python bench/designer_latency.py [--moves 200] [--rig mcgill-2015] [--screenshots docs]
+    python bench/designer_latency.py [--moves 200] [--rig mcgill-2015] [--screenshots docs] [--in-process]
 
 Starts ``maglab designer --rig RIG`` as a user would (a subprocess; its first stdout line is the URL), opens it in
 Debian's headless chromium (Playwright, executable /usr/bin/chromium), sets Method B with Table 4.1's Ks = 80,
@@ -19,6 +19,7 @@ import platform
 import statistics
 import subprocess
 import sys
+import time
 
 from playwright.sync_api import sync_playwright
 
@@ -28,6 +29,7 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-backg
 SETTLED = "n => { const s = window.maglabDesigner; return s.updates > n && !s.inFlight && !s.dirty; }"
 # Ks slider positions (log slider 1..5000 over 1000 steps): 480..560 is Ks = 59..118, inside the Nyquist range.
 POSITIONS = list(range(480, 561, 4))
+KS_MIN, KS_MAX = 1.0, 5000.0   # the Ks slider's range (maglab.web.families.METHOD_B)
 
 
 BURST = ("positions => { const el = document.querySelector('input[type=range][data-param=ks]'); "
@@ -48,12 +50,43 @@ def move_ks(page, position):
                   "el.dispatchEvent(new Event('input')); }", position)
 
 
+def in_process(moves, rig_name):
+    """The server's work for the same Ks moves without HTTP or browser: ``DesignerSession.evaluate`` and the
+    packed JSON bytes the page asks for, in this process with BLAS single-threaded (as the server runs it).
+    Returns (wall ms, CPU ms) lists."""
+    from threadpoolctl import threadpool_limits
+
+    from maglab.rig import load_rig
+    from maglab.web.api import DesignerSession
+    from maglab.web.server import json_bytes
+
+    session = DesignerSession(load_rig(rig_name))
+    request = {"family": "bmethod", "params": {"ks": 80.0, "omega2_rad_s": 490.0, "k": 3}, "arrays": "base64"}
+    wall, cpu = [], []
+    with threadpool_limits(limits=1, user_api="blas"):
+        json_bytes(session.evaluate(request), True)
+        for i in range(moves):
+            ks = KS_MIN * (KS_MAX / KS_MIN) ** (POSITIONS[i % len(POSITIONS)] / 1000)   # the page's log slider
+            started, cpu_started = time.perf_counter(), time.thread_time()
+            json_bytes(session.evaluate({**request, "params": {**request["params"], "ks": round(ks, 5)}}), True)
+            wall.append(1e3 * (time.perf_counter() - started))
+            cpu.append(1e3 * (time.thread_time() - cpu_started))
+    return wall, cpu
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--moves", type=int, default=200)
     parser.add_argument("--rig", default="mcgill-2015")
     parser.add_argument("--screenshots", default="docs", help="folder for designer.png, designer-twin.png")
+    parser.add_argument("--in-process", action="store_true", help="time the server's work only (no browser)")
     args = parser.parse_args()
+    if args.in_process:
+        wall, cpu = in_process(args.moves, args.rig)
+        print(f"in process, {len(wall)} Ks moves (evaluate + packed JSON; load average {os.getloadavg()[0]:.1f}): "
+              f"wall p50 {statistics.median(wall):.1f} ms, p95 {percentile(wall, 0.95):.1f} ms, max {max(wall):.1f} ms"
+              f"; CPU p50 {statistics.median(cpu):.1f} ms, p95 {percentile(cpu, 0.95):.1f} ms")
+        return
     proc = subprocess.Popen([sys.executable, "-m", "maglab", "designer", "--rig", args.rig],
                             stdout=subprocess.PIPE, text=True, env=os.environ.copy())
     try:
