@@ -20,6 +20,7 @@ from maglab.cli.main import main
 from maglab.design.auto import _FAMILIES as AUTO_FAMILIES
 from maglab.design.auto import auto_design, plant_scales
 from maglab.design.bmethod import bmethod
+from maglab.errors import DesignError
 from maglab.lti import as_system
 from maglab.lti.zpk import as_zpk
 from maglab.plant import linearize
@@ -313,3 +314,22 @@ def test_a_marker_change_reuses_the_analysis():
     first = session._evaluate(REQUEST)
     assert session._evaluate({**REQUEST, "marker_w_rad_s": 99.0, "step_m": 2e-3}).design is first.design
     assert session._evaluate({**REQUEST, "params": {**TABLE41, "ks": 81}}).design is not first.design
+
+
+TUNED = {"ks": 61.02184628778678, "omega2_rad_s": 861.8230837612901, "k": 3, "lag_zero_rad_s": 30.359682061284477,
+         "lag_pole_rad_s": 30.165183236410734, "lead_zero_rad_s": 220.75804978362325,
+         "lead_pole_rad_s": 251.10784498038097}   # an earlier tune's Method B, meeting the default specs
+
+
+def test_the_search_keeps_a_good_start():
+    """One generation from a start that meets the specs returns it; the same search without the start does not
+    meet them."""
+    rig = load_rig("mcgill-2015")
+    plant = linearize(rig, rig.z0_m).tf
+    specs = DesignerSession(rig).specs
+    start, _ = start_point("bmethod", plant, TUNED, specs.period_s)
+    kept = auto_design("bmethod", plant, specs, seed=3, generations=1, start=start)
+    assert kept.meets and kept.design.parameters["ks"] == pytest.approx(TUNED["ks"], rel=1e-9)
+    assert not auto_design("bmethod", plant, specs, seed=3, generations=1).meets
+    with pytest.raises(DesignError, match="start.omega2_rad_s"):
+        auto_design("bmethod", plant, specs, generations=1, start={**start, "omega2_rad_s": -1.0})

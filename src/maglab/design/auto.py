@@ -583,7 +583,7 @@ def auto_design(kind, plant, specs, *, seed=0, progress=None, judge=None, prefil
     start : dict, optional
         A starting point, ``{name: value}`` over the search's non-integer names (``bounds`` of the result; e.g.
         ``loop_dc_gain``, ``omega2_rad_s``, ... for Method B): a member of every initial population (clipped into
-        the bounds), so the search returns a design at least as good on the screen as the start.
+        the bounds), so the best screened candidates are at least as good as the start.
 
     Returns
     -------

@@ -4,8 +4,8 @@ background thread whose progress the page polls; its design comes back as the pa
 
 Every family of the page is tuned (page -> auto_design kind: ``bmethod`` -> ``bmethod``, ``pd`` -> ``pd``,
 ``pid`` -> ``pid``, ``lead_lag`` -> ``lead``). The current point is mapped onto the search's coordinates
-(:func:`start_point`) and is a member of the search's first population, so the search returns a design at least
-as good on its screen as the current one; it still explores the family's whole box (a search confined around the
+(:func:`start_point`) and is a member of the search's first population, so its best screened candidates are at
+least as good as the current one; it still explores the family's whole box (a search confined around the
 point on the continuous loop, ``design.tune``, was tried first and, at the rig's 10 ms period, ran to omega2
 values whose sampled loop is unstable).
 """
