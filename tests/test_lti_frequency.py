@@ -241,3 +241,14 @@ def test_step_of_the_twelfth_order_loop_via_python_control_input():
     via_ss = step_metrics(loop.T_zpk.to_ss())
     assert math.isclose(internal.settling_time_s, via_ss.settling_time_s, rel_tol=1e-6)
     assert math.isclose(internal.overshoot_pct, via_ss.overshoot_pct, rel_tol=1e-6, abs_tol=1e-9)
+
+
+def test_one_point_evaluation_is_the_vectorised_one():
+    """The root and peak finders evaluate J point by point in Python (Zpk._at): the same values as on a grid."""
+    from maglab.lti.zpk import zpk
+    J = zpk([-3.0, -40.0 + 25.0j, -40.0 - 25.0j], [30.51, -31.34, -184.38, -490.0, -490.0, -490.0], -7817.5 * 8e7)
+    w = np.logspace(-1, 5, 61)
+    grid = J.freqresp(w)
+    points = np.array([J.freqresp(np.array([x]))[0] for x in w])
+    assert np.all(np.abs(points / grid - 1) < 1e-13)
+    assert np.isinf(abs(zpk([], [0.0], 1.0)(np.array([0.0]))[0]))   # at a pole: the array path's infinity
