@@ -21,7 +21,8 @@ from maglab.design.auto import _FAMILIES as AUTO_FAMILIES
 from maglab.design.auto import auto_design, plant_scales
 from maglab.design.bmethod import bmethod
 from maglab.errors import DesignError
-from maglab.lti import as_system
+from maglab.lti import Loop, as_system
+from maglab.lti.step import step_response
 from maglab.lti.zpk import as_zpk
 from maglab.plant import linearize
 from maglab.report.twin import twin_scenario
@@ -127,6 +128,12 @@ def test_store_and_compare():
     assert [d["name"] for d in designs] == ["a", "b"]
     assert designs[0]["metrics"]["settling_time_s"] != designs[1]["metrics"]["settling_time_s"]
     assert designs[1]["record"]["parameters"]["ks"] == 120
+    analysis = session.evaluate(REQUEST)["analysis"]
+    loop = Loop(plant=as_system(THESIS_PLANT, "p").to_tf(),
+                controller=as_system(designs[0]["record"]["controller"]["expression"], "c").to_tf())
+    t, y = step_response(loop.T_zpk, analysis["step"]["horizon_s"], 400)
+    assert designs[0]["step"]["t_s"].tolist() == t.tolist()
+    assert np.max(np.abs(designs[0]["step"]["y"] - y)) < 1e-6
     with pytest.raises(FieldError) as info:
         session.store({**REQUEST, "step_m": "x"})
     assert info.value.field == "step_m" and len(session.stored()["designs"]) == 2

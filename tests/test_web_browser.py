@@ -151,6 +151,8 @@ def test_store_two_designs_and_compare(page):
     assert float(cells.nth(n - 2).get_attribute("data-value")) == pytest.approx(first, rel=1e-12)
     assert float(cells.nth(n - 1).get_attribute("data-value")) == pytest.approx(second, rel=1e-12)
     assert first != second
+    drawn = page.evaluate("window.maglabDesigner.stored.slice(-2).map(d => [d.name, d.step.y.length])")
+    assert drawn == [["Ks 80", 400], ["Ks 150", 400]]   # their steps are drawn beside the current one
 
 
 def test_export_reloads_with_maglab_analyze(page):

@@ -17,25 +17,44 @@ import tomli_w
 from maglab.design.auto import excess
 from maglab.design.specs import default_specs
 from maglab.discrete import discretize
-from maglab.discrete.export import c_source, coefficients_json, difference_equations_text
+from maglab.discrete.export import (
+    c_source,
+    coefficients_json,
+    difference_equations_text,
+)
 from maglab.discrete.loop import analyze_discrete_loop
 from maglab.discrete.sampling import check_sampling_rule
 from maglab.errors import DesignError, MaglabError
 from maglab.lab.schema import DEFAULTS
 from maglab.lti import Loop, analyze, as_system
+from maglab.lti.step import step_response
 from maglab.lti.text import to_expression
 from maglab.plant import linearize
 from maglab.report.twin import twin_scenario
 from maglab.rig import bundled_rig_names, load_rig
 from maglab.sim.simulator import simulate
 from maglab.validate import check_int, check_positive, check_real
-from maglab.web.families import DESIGNER, FAMILIES, build_design, family_named, plant_defaults
+from maglab.web.families import (
+    DESIGNER,
+    FAMILIES,
+    build_design,
+    family_named,
+    plant_defaults,
+)
 from maglab.web.report_section import report_section
-from maglab.web.responses import circles, frequency_curves, marker, sampled_step, step_curves, until
+from maglab.web.responses import (
+    circles,
+    frequency_curves,
+    marker,
+    sampled_step,
+    step_curves,
+    until,
+)
 from maglab.web.tune import TuneJobs
 
 DEFAULT_STEP_M = DEFAULTS["step_m"]      # the lab file's default reference step (m)
 MAX_STORED_DESIGNS = 50
+STORED_STEP_POINTS = 400   # the continuous unit step kept with a stored design, drawn beside the current one
 MAX_CACHED_PLANTS = 256
 MAX_CACHED_EVALUATIONS = 16
 DESIGN_KEYS = ("plant", "family", "params", "period_s", "delay_samples", "band")   # what an analysis depends on
@@ -350,8 +369,10 @@ class DesignerSession:
         if not isinstance(name, str) or len(name) > 80:
             raise FieldError(f"The 'name' parameter of {DESIGNER} must be a text of at most 80 characters. "
                              f"Got {name!r} instead.", "name")
+        horizon = ev.design.analysis.step.horizon_s or 1.0
+        t, y = step_response(ev.loop.T_zpk, horizon, STORED_STEP_POINTS)
         entry = {"name": name, "record": design_record(ev), "metrics": self._metrics(ev, mark),
-                 "specs": self._spec_checks(ev, self.request_specs(request))}
+                 "specs": self._spec_checks(ev, self.request_specs(request)), "step": {"t_s": t, "y": y}}
         with self._lock:
             if len(self._stored) >= MAX_STORED_DESIGNS:
                 raise FieldError(f"At most {MAX_STORED_DESIGNS} designs can be stored in one session.", "name")

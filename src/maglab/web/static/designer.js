@@ -281,6 +281,8 @@ function drawBode(r) {
 function drawSteps(r) {
   const s = r.step, fin = r.analysis.step.final_value, band = r.analysis.step.settling_band;
   const series = [{x: s.t_s, y: s.y, color: "#1f5fbf", label: "continuous"}];
+  (state.stored || []).slice(-DRAWN_STORED).forEach((d, i) =>
+    series.push({x: d.step.t_s, y: d.step.y, color: STORED_COLORS[i], dash: [2, 2], label: `stored: ${d.name}`}));
   if (s.sampled) series.push({x: s.sampled.t_s, y: s.sampled.y, color: "#d80", step: true, dots: true, label: "sampled"});
   if (fin !== null) for (const k of [1 - band, 1 + band])
     series.push({x: [s.t_s[0], s.t_s[s.t_s.length - 1]], y: [fin * k, fin * k], color: "#aaa", dash: [3, 3]});
@@ -371,7 +373,11 @@ async function tune() {
 
 const COMPARE = [["settling_time_s", 1e3, "ms"], ["overshoot_pct", 1, "%"], ["phase_margin_deg", 1, "deg"],
                  ["Ms_db", 1, "dB"], ["hinf", 1, "V/m"], ["sampled_settling_time_s", 1e3, "ms"], ["sampled_overshoot_pct", 1, "%"]];
+const STORED_COLORS = ["#8a5", "#a5a", "#5aa", "#aa5", "#777"];
+const DRAWN_STORED = 5;   // the last stored designs' steps drawn beside the current one
 function renderCompare(designs) {
+  state.stored = designs;
+  if (state.last) drawSteps(state.last);
   const table = $("#compare"); table.innerHTML = "";
   const head = table.insertRow(); head.insertCell().textContent = "metric";
   designs.forEach((d, i) => { const c = head.insertCell(); c.textContent = d.name; c.dataset.designIndex = i; });
