@@ -8,14 +8,7 @@ functions check every value and their messages (``The 'ks' parameter of Method B
 
 from dataclasses import asdict, dataclass
 
-from maglab.design import (
-    bmethod,
-    lead_lag_controller,
-    pd,
-    pd_filtered,
-    pid,
-    pid_pole_placement,
-)
+from maglab.design import bmethod, lead_lag_controller, pd, pd_filtered, pid, pid_pole_placement
 from maglab.design.leadlag import lead_lag_from_section
 from maglab.errors import DesignError, MaglabError
 
