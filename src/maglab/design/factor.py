@@ -12,6 +12,7 @@ import numpy as np
 from maglab.design.base import as_tf
 from maglab.errors import DesignError
 from maglab.lti.grid import frequency_grid_rad_s, sign_change_roots
+from maglab.lti.memo import BoundedMemo, zpk_key
 from maglab.lti.zpk import Zpk, as_zpk, to_ss_arrays, zpk
 
 # A root with Re(r) >= -RHP_RTOL |r| counts as unstable / non-minimum-phase (imaginary-axis roots included).
@@ -106,6 +107,13 @@ def stabilizing_gain_range(loop_shape):
     j0 = as_zpk(loop_shape) if not isinstance(loop_shape, Zpk) else loop_shape
     if not j0.is_proper:
         raise DesignError("The loop shape is improper; no Nyquist gain range can be computed.")
+    return _GAIN_RANGES.get(zpk_key(j0), lambda: _gain_range(j0))
+
+
+_GAIN_RANGES = BoundedMemo(256)   # loop shape -> GainRange: a Ks slider keeps the shape, so its range
+
+
+def _gain_range(j0):
     w = frequency_grid_rad_s(j0, decades_beyond=4.0)
     roots = np.concatenate([j0.poles, j0.zeros])
     on_axis = np.abs(roots[np.abs(roots.real) <= RHP_RTOL * np.maximum(np.abs(roots), 1e-300)].imag)

@@ -7,12 +7,14 @@ second-order sections in modal form, which stays well conditioned.
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import control
 import numpy as np
 import scipy.linalg
 
 from maglab.errors import AnalysisError
+from maglab.lti.memo import BoundedMemo, zpk_key
 
 # Two roots closer than this (relative) are the same root when cancelling a pole against a zero.
 CANCEL_RTOL = 1e-8
@@ -39,9 +41,30 @@ class Zpk:
     def is_strictly_proper(self):
         return self.relative_degree > 0
 
+    @cached_property
+    def _factors(self):
+        """(gain, zeros, poles) as Python complex numbers, for the one-point path of :meth:`__call__`."""
+        return complex(self.gain), [complex(z) for z in self.zeros], [complex(p) for p in self.poles]
+
+    def _at(self, x):
+        """G(x) at one complex point in Python arithmetic (the root finders call G point by point); None at a
+        pole."""
+        value, zeros, poles = self._factors
+        for z in zeros:
+            value *= x - z
+        for p in poles:
+            if x == p:
+                return None
+            value /= x - p
+        return value
+
     def __call__(self, s):
         """Evaluate G at complex points ``s`` (array), from the factors; infinite at a pole."""
         s = np.asarray(s, dtype=complex)
+        if s.size == 1:
+            value = self._at(complex(s.flat[0]))
+            if value is not None:
+                return np.full(s.shape, value)
         num = np.ones_like(s) * self.gain
         for z in self.zeros:
             num = num * (s - z)
@@ -410,8 +433,16 @@ def _ss_parallel(first, second):
     return A, np.vstack([B1, B2]), np.hstack([C1, C2]), D1 + D2
 
 
+_FEEDBACK_POLES = BoundedMemo(256)   # one analysis asks for the poles of the same loop many times
+
+
 def feedback_poles(loop):
-    """Closed-loop poles of unity negative feedback around ``loop`` (eigenvalues of A - B C/(1+D))."""
+    """Closed-loop poles of unity negative feedback around ``loop`` (eigenvalues of A - B C/(1+D)), polished;
+    remembered by the loop's zeros, poles and gain (a copy is returned)."""
+    return _FEEDBACK_POLES.get(zpk_key(loop), lambda: _feedback_poles(loop)).copy()
+
+
+def _feedback_poles(loop):
     A, B, C, D = to_ss_arrays(loop)
     d = 1.0 + D[0, 0]
     if d == 0:

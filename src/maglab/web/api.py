@@ -17,30 +17,53 @@ import tomli_w
 from maglab.design.auto import excess
 from maglab.design.specs import default_specs
 from maglab.discrete import discretize
-from maglab.discrete.export import c_source, coefficients_json, difference_equations_text
+from maglab.discrete.export import (
+    c_source,
+    coefficients_json,
+    difference_equations_text,
+)
 from maglab.discrete.loop import analyze_discrete_loop
 from maglab.discrete.sampling import check_sampling_rule
 from maglab.errors import DesignError, MaglabError
 from maglab.lab.schema import DEFAULTS
 from maglab.lti import Loop, analyze, as_system
+from maglab.lti.step import step_response
 from maglab.lti.text import to_expression
 from maglab.plant import linearize
 from maglab.report.twin import twin_scenario
 from maglab.rig import bundled_rig_names, load_rig
 from maglab.sim.simulator import simulate
 from maglab.validate import check_int, check_positive, check_real
-from maglab.web.families import DESIGNER, FAMILIES, build_design, family_named, plant_defaults
+from maglab.web.families import (
+    DESIGNER,
+    FAMILIES,
+    build_design,
+    family_named,
+    plant_defaults,
+)
 from maglab.web.report_section import report_section
-from maglab.web.responses import circles, frequency_curves, marker, sampled_step, step_curves
+from maglab.web.responses import (
+    circles,
+    frequency_curves,
+    marker,
+    sampled_step,
+    step_curves,
+    until,
+)
 from maglab.web.tune import TuneJobs
 
 DEFAULT_STEP_M = DEFAULTS["step_m"]      # the lab file's default reference step (m)
 MAX_STORED_DESIGNS = 50
+STORED_STEP_POINTS = 400   # the continuous unit step kept with a stored design, drawn beside the current one
 MAX_CACHED_PLANTS = 256
+MAX_CACHED_EVALUATIONS = 16
+DESIGN_KEYS = ("plant", "family", "params", "period_s", "delay_samples", "band")   # what an analysis depends on
 MAX_FREQUENCY_POINTS = 20000
 MAX_STEP_POINTS = 20000
 _NAMED = re.compile(r"^The '([A-Za-z0-9_\-\[\].]+)' (?:parameter|field|expression)")
 EXPORT_FORMATS = ("design_json", "design_toml", "equations", "c", "coefficients_json", "report_markdown")
+SPEC_LIMITS = ("settling_time_s", "overshoot_pct", "pm_min_deg", "gm_min_db", "ms_max_db", "cmax_db",
+               "peak_voltage_per_mm_V", "steady_state_error")   # the Specs limits the page edits
 SPEC_VALUE_KEYS = {"pm_min_deg": "phase_margin_deg", "gm_min_db": "gain_margin_db", "ms_max_db": "ms_db"}
 TWIN_SERIES = ("time_s", "reference_m", "gap_m", "control_V", "driver_input_V")
 
@@ -88,6 +111,7 @@ class Evaluated:
     deq: object
     sampled: object
     request: dict
+    samples: dict | None   # the sampled unit step over the longer of the two horizons (responses.sampled_step)
 
 
 def _number(request, name, default, check):
@@ -105,6 +129,7 @@ class DesignerSession:
         self.specs = specs if specs is not None else default_specs(rig)
         self.source = source
         self._plants = {}
+        self._evaluations = {}   # DESIGN_KEYS of a request (JSON) -> Evaluated, oldest first
         self._stored = []
         self._lock = threading.Lock()
         self._tune_jobs = TuneJobs()
@@ -147,8 +172,27 @@ class DesignerSession:
 
     # --- one design --------------------------------------------------------------------------------------------
     def _evaluate(self, request):
+        """The :class:`Evaluated` design of ``request``, from the cache when only the marker, the step size, the
+        point counts or the specs changed since (a marker drag re-analyses nothing)."""
         if not isinstance(request, dict):
             raise FieldError(f"The request of {DESIGNER} must be a JSON object. Got {request!r} instead.", "request")
+        try:
+            key = json.dumps([request.get(name) for name in DESIGN_KEYS], sort_keys=True)
+        except (TypeError, ValueError):
+            key = None
+        with self._lock:
+            cached = self._evaluations.get(key) if key is not None else None
+        if cached is not None:
+            return dataclasses.replace(cached, request=request)
+        ev = self._analyse(request)
+        if key is not None:
+            with self._lock:
+                if len(self._evaluations) >= MAX_CACHED_EVALUATIONS:
+                    self._evaluations.pop(next(iter(self._evaluations)))
+                self._evaluations[key] = ev
+        return ev
+
+    def _analyse(self, request):
         plant = self.plant(request.get("plant"))
         family_name = request.get("family", "bmethod")
         with field_errors("family"):
@@ -174,15 +218,37 @@ class DesignerSession:
                              f"{', '.join(f'{complex(p):.4g}' for p in analysis.closed_loop_poles)}).",
                              family.default_field)
         design = dataclasses.replace(design, analysis=analysis)
-        return Evaluated(plant=plant, design=design, loop=loop, deq=deq, sampled=sampled, request=request)
+        samples = None
+        if sampled.stable:
+            horizon = max(sampled.step.horizon_s or 1.0, analysis.step.horizon_s or 1.0)
+            samples = sampled_step(deq, plant.tf, sampled.delay_samples, horizon)
+        return Evaluated(plant=plant, design=design, loop=loop, deq=deq, sampled=sampled, request=request,
+                         samples=samples)
 
-    def _spec_checks(self, ev):
-        """Pass/fail of every limit of the session's specs, on the sampled loop (Specs' convention: the 1 mm peak
+    def request_specs(self, request):
+        """The session's specs with the request's ``specs`` object ``{NAME: limit or null}`` over them (NAME one
+        of :data:`SPEC_LIMITS`), validated by :class:`~maglab.design.specs.Specs` (the CLI's messages); the error's
+        field is ``specs.NAME``."""
+        changes = request.get("specs") if isinstance(request, dict) else None
+        if changes is None:
+            return self.specs
+        if not isinstance(changes, dict):
+            raise FieldError(f"The 'specs' parameter of {DESIGNER} must be an object. Got {changes!r} instead.",
+                             "specs")
+        for name in changes:
+            if name not in SPEC_LIMITS:
+                raise FieldError(f"Unknown specification '{name}' in {DESIGNER} (allowed: "
+                                 f"{', '.join(SPEC_LIMITS)}).", "specs")
+        with field_errors("specs", {name: f"specs.{name}" for name in SPEC_LIMITS}):
+            return self.specs.replace(**changes)
+
+    def _spec_checks(self, ev, specs):
+        """Pass/fail of every limit of ``specs``, on the sampled loop (Specs' convention: the 1 mm peak
         voltage from the sampled step's controller output), Cmax = ||C||inf of the continuous controller."""
         analysis, sampled = ev.design.analysis, ev.sampled
         if not sampled.stable:
             return [{"name": "stable", "limit": None, "value": None, "pass": False}]
-        samples = sampled_step(ev.deq, ev.plant.tf, sampled.delay_samples, sampled.step.horizon_s or 1.0)
+        samples = until(ev.samples, sampled.step.horizon_s or 1.0)
         margins = [m.db for m in sampled.frequency.gain_margins]
         lower = max([m for m in margins if m < 0], default=-np.inf)
         upper = min([m for m in margins if m >= 0], default=np.inf)
@@ -197,9 +263,9 @@ class DesignerSession:
                   "phase_margin_deg": np.nan if freq.phase_margin_deg is None else freq.phase_margin_deg,
                   "gain_margin_db": min(-lower, upper), "ms_db": finite(freq.Ms_db)}
         out = []
-        for name, amount in excess(self.specs, values).items():
+        for name, amount in excess(specs, values).items():
             key = SPEC_VALUE_KEYS.get(name, name)
-            out.append({"name": name, "limit": getattr(self.specs, name), "value": values[key],
+            out.append({"name": name, "limit": getattr(specs, name), "value": values[key],
                         "pass": bool(float(amount) == 0.0)})
         return out
 
@@ -224,6 +290,7 @@ class DesignerSession:
 
     def evaluate(self, request):
         """``POST /api/evaluate``: the design's analyses, metrics, spec checks and every plotted curve."""
+        specs = self.request_specs(request)
         ev = self._evaluate(request)
         a = ev.design.analysis
         w_marker = _number(request, "marker_w_rad_s", a.margins.w_c_rad_s or 100.0, check_positive)
@@ -239,12 +306,12 @@ class DesignerSession:
         mark = marker(ev.loop, w_marker)
         horizon = a.step.horizon_s if a.step.horizon_s else 1.0
         with field_errors("step_points"):
-            steps = step_curves(ev.loop, ev.deq if ev.sampled.stable else None, ev.plant.tf,
-                                ev.sampled.delay_samples, horizon, step_points, step_m)
+            steps = step_curves(ev.loop, until(ev.samples, horizon), horizon, step_points, step_m)
         ks_range = ev.design.parameters.get("ks_range")
         return {"analysis": a.to_dict(), "sampled": ev.sampled.to_dict(), "expression": ev.design.expression,
                 "plant_expression": ev.plant.expression, "parameters": ev.design.parameters,
-                "ks_range": ks_range, "metrics": self._metrics(ev, mark), "specs": self._spec_checks(ev),
+                "ks_range": ks_range, "metrics": self._metrics(ev, mark), "specs": self._spec_checks(ev, specs),
+                "spec_limits": specs.to_dict(),
                 "marker": mark, "circles": circles(a.margins.Ms, a.margins.Mt),
                 "frequency": frequency_curves(ev.loop, points), "step": steps, "notes": list(ev.design.notes)}
 
@@ -262,9 +329,9 @@ class DesignerSession:
             result = simulate(twin_scenario(rig, ev.design, "step", duration, step_m=step_m))
         linear = None
         if ev.sampled.stable:
-            steps = step_curves(ev.loop, ev.deq, ev.plant.tf, ev.sampled.delay_samples, duration, 10, step_m)
-            sampled = steps["sampled"]
-            linear = {"time_s": 0.05 + sampled["t_s"], "gap_m": rig.z0_m + step_m * sampled["y"]}
+            samples = sampled_step(ev.deq, ev.plant.tf, ev.sampled.delay_samples, duration)
+            linear = {"time_s": 0.05 + samples["t_s"], "gap_m": rig.z0_m + step_m * samples["y"],
+                      "control_V": step_m * samples["u_per_unit"]}
         return {"metrics": result.metrics.to_dict(), "warnings": list(result.warnings),
                 "series": {name: result.series[name] for name in TWIN_SERIES if name in result.series},
                 "linear": linear, "z0_m": rig.z0_m, "step_m": step_m}
@@ -288,7 +355,8 @@ class DesignerSession:
         data = design_record(ev)
         if fmt == "report_markdown":
             mark = marker(ev.loop, ev.design.analysis.margins.w_c_rad_s or 100.0)
-            text = report_section(data, self._metrics(ev, mark), self._spec_checks(ev), ev.sampled.step.settling_band)
+            text = report_section(data, self._metrics(ev, mark), self._spec_checks(ev, self.request_specs(request)),
+                                  ev.sampled.step.settling_band)
             return {"format": fmt, "files": {"design.md": text}}
         text = json.dumps(data, indent=2) + "\n" if fmt == "design_json" else tomli_w.dumps(data)
         return {"format": fmt, "files": {f"design.{fmt.split('_')[1]}": text}}
@@ -301,8 +369,10 @@ class DesignerSession:
         if not isinstance(name, str) or len(name) > 80:
             raise FieldError(f"The 'name' parameter of {DESIGNER} must be a text of at most 80 characters. "
                              f"Got {name!r} instead.", "name")
+        horizon = ev.design.analysis.step.horizon_s or 1.0
+        t, y = step_response(ev.loop.T_zpk, horizon, STORED_STEP_POINTS)
         entry = {"name": name, "record": design_record(ev), "metrics": self._metrics(ev, mark),
-                 "specs": self._spec_checks(ev)}
+                 "specs": self._spec_checks(ev, self.request_specs(request)), "step": {"t_s": t, "y": y}}
         with self._lock:
             if len(self._stored) >= MAX_STORED_DESIGNS:
                 raise FieldError(f"At most {MAX_STORED_DESIGNS} designs can be stored in one session.", "name")
@@ -310,9 +380,9 @@ class DesignerSession:
         return self.stored()
 
     def tune(self, request):
-        """``POST /api/tune``: start :func:`maglab.design.auto.auto_design` of the request's family (Method B or PID)
-        on its plant, under the session's specs at the request's period and delay; returns the job
-        ``{id, done, message, result, error}``."""
+        """``POST /api/tune``: start :func:`maglab.design.auto.auto_design` of the request's family on its plant
+        from its parameters (:func:`maglab.web.tune.start_point`), under the request's specs at its period and
+        delay; returns the job ``{id, done, message, start, notes, result, error}``."""
         if not isinstance(request, dict):
             raise FieldError(f"The request of {DESIGNER} must be a JSON object. Got {request!r} instead.", "request")
         plant = self.plant(request.get("plant"))
@@ -320,9 +390,9 @@ class DesignerSession:
         delay = request.get("delay_samples", 0)
         with field_errors("delay_samples"):
             delay = check_int(delay, "delay_samples", DESIGNER, DesignError, minimum=0, maximum=10)
+        specs = self.request_specs(request).replace(period_s=period, delay_samples=delay)
         with field_errors("family"):
-            return self._tune_jobs.start(request.get("family", "bmethod"), plant.tf,
-                                         self.specs.replace(period_s=period, delay_samples=delay))
+            return self._tune_jobs.start(request.get("family", "bmethod"), plant.tf, specs, request.get("params", {}))
 
     def tune_status(self, request):
         """``POST /api/tune/status`` with ``{"job": ID}``: the job's progress and, once done, the tuned ``params``."""
