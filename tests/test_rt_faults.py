@@ -103,3 +103,16 @@ def test_stall_under_the_watchdog_is_skipped_not_burst(tmp_path):
     after = rows[cycles == 33][0]
     assert after[COLUMN["sample_seq"]] == 33 and after[COLUMN["verdict"]] == 0
     assert [f["kind"] for f in result["faults"]] == ["tracking"] and result["faults"][0]["cycle"] > 33
+
+
+def test_settled_quantized_reading_is_not_stuck(tmp_path):
+    """The noise-free 1 kHz run settles on one ADC code for 100+ cycles while the command dithers by tens of
+    millivolts (the false 'stuck' of the quiet-machine benchmark, reproduced here at 1.95 s by the old check):
+    no fault now, and the reading does stay on one code while the command spans more than 50 mV."""
+    plan, result, rows = run(tmp_path, "default-1khz", None, duration_s=2.5)
+    assert result["faults"] == [] and not result["safe_state"]
+    gap, command = rows[:, COLUMN["measured_gap_m"]], rows[:, COLUMN["command_V"]]
+    window = plan.limits.stuck_cycles
+    spans = [np.ptp(command[k:k + window]) for k in range(window, gap.size - window)
+             if np.ptp(gap[k:k + window]) == 0.0]
+    assert spans and max(spans) >= 0.05

@@ -12,7 +12,8 @@ from maglab.rt.supervisor import FRESH, HOLD, SAFE, SafetyLimits, Supervisor
 PERIOD_NS = 1_000_000
 SAFE_V = -0.0014
 LIMITS = dict(gap_min_m=0.0, gap_max_m=0.02, command_min_V=-1.0, command_max_V=2.0, safe_command_V=SAFE_V,
-              max_slew_V_per_s=500.0, max_rate_m_per_s=0.5, stuck_cycles=20, stale_max_cycles=3,
+              max_slew_V_per_s=500.0, max_rate_m_per_s=0.5, stuck_cycles=100, stuck_tolerance_m=5e-6,
+              stuck_accel_m_per_s2_per_V=42.0, stuck_lag_s=0.0054, stuck_expected_m=1e-4, stale_max_cycles=3,
               max_age_s=0.003, max_tracking_error_m=0.002, tracking_cycles=5, continuous_current_A=1.0,
               i2t_limit_A2s=0.01)
 
@@ -92,12 +93,32 @@ def test_jump_faster_than_the_ball_trips_rate():
 
 
 def test_stuck_reading_while_actuating_trips_after_the_window():
+    """The reading freezes at cycle 60 while the controller hunts (0.2 V at 5 Hz: millimetres of motion for a
+    free ball): latched once the window of stuck_cycles is full, at the latest a quarter window later."""
     sup, clock = fresh_supervisor()
-    readings = nominal(200)
-    readings[60:] = [(0.0061, k, 0) for k in range(60, 200)]
-    commands = [0.46] * 60 + [0.46 + 0.01 * (k - 60) for k in range(60, 200)]  # the controller pushes
+    readings = nominal(400)
+    readings[60:] = [(0.0061, k, 0) for k in range(60, 400)]
+    commands = [0.46] * 60 + [0.46 + 0.2 * math.sin(2 * math.pi * 5.0 * (k - 60) * 1e-3) for k in range(60, 400)]
     verdicts, written = run(sup, clock, readings, commands)
-    assert_faulted_at(sup, written, verdicts, "stuck", 60, LIMITS["stuck_cycles"])
+    window = LIMITS["stuck_cycles"]
+    assert_faulted_at(sup, written, verdicts, "stuck", 60, window + window // 4)
+    assert sup.events[0].cycle >= 60 + window
+
+
+@pytest.mark.parametrize("flicker", [False, True])
+def test_quantized_settled_reading_with_a_dithering_command_is_not_stuck(flicker):
+    """A settled ball on one ADC code (3.4 um at 6 mm on the rig's 16-bit ADC), or flickering to the next code,
+    while the command dithers by 0.2 V at 250 Hz (a quantization limit cycle): the old check (no change for the
+    window while the command spans 50 mV) latched 'stuck' here; a 0.2 V dither at 250 Hz moves a free ball by
+    well under a micrometre, so the constant reading is what it should be."""
+    sup, clock = fresh_supervisor()
+    code_m = 3.4e-6
+    readings = [(0.00700116 + (code_m if flicker and k % 3 == 0 else 0.0), k, 0) for k in range(1000)]
+    commands = [0.486 + (0.1 if (k // 2) % 2 else -0.1) for k in range(1000)]
+    assert max(commands) - min(commands) >= 0.05
+    verdicts, written = run(sup, clock, readings, commands)
+    assert set(verdicts) == {FRESH} and not sup.events
+    assert written[-1] == commands[-1]
 
 
 def test_constant_reading_with_constant_command_is_not_stuck():

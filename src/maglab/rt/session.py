@@ -30,6 +30,8 @@ from maglab.sim.setup import prepare
 BACKENDS = ("dry", "emulator")
 GAP_MARGIN_M = 0.001          # the measured gap may lie this far outside the travel before 'range' trips
 TRACKING_MARGIN_M = 0.003     # beyond the largest reference change
+STUCK_ADC_CODES = 1.5         # a reading within this many ADC codes of where it was has not moved
+STUCK_EXPECTED_M = 1e-4       # ... although the commands should have moved the ball this far (see the docs)
 
 
 @dataclass(frozen=True)
@@ -47,17 +49,43 @@ def safe_command_V(rig, dac):
     return min(max(float(rig.driver.input_for(0.0)), dac[0]), dac[1])
 
 
+def adc_code_m(setup):
+    """The gap (m) one ADC code spans at the operating point (0 without quantization)."""
+    low, high, bits = (float(setup.digital[j]) for j in (K.D_ADC_LO, K.D_ADC_HI, K.D_ADC_BITS))
+    if bits <= 0:
+        return 0.0
+    lsb = (high - low) / (2.0 ** bits - 1.0)
+    if setup.sensor_unit != "V":
+        return lsb
+    curve = setup.curve
+    segment = int(np.searchsorted(curve.breakpoints_m, setup.operating_point.z0_m))
+    return lsb / abs(float(curve.slopes_V_per_m[segment]))
+
+
+def command_response(setup):
+    """(|ball acceleration per volt of command| m/s^2/V at steady current, the command-to-current lag s) at the
+    operating point, from the plant's Jacobian (no lag with a static current driver)."""
+    op = setup.operating_point
+    A, B = setup.plant.jacobian(np.array([op.z0_m, 0.0, op.i0_A]), op.driver_input_V)
+    if A.shape[0] == 2:
+        return abs(float(B[1, 0])), 0.0
+    rate = -float(A[2, 2])
+    return abs(float(A[1, 2] * B[2, 0]) / rate), 1.0 / rate
+
+
 def default_limits(setup):
     """SafetyLimits for a prepared scenario (docs/real-time.md lists each default)."""
     rig, period = setup.rig, setup.period_s
     dac = (float(setup.digital[K.D_DAC_LO]), float(setup.digital[K.D_DAC_HI]))
     i0 = setup.operating_point.i0_A
     excursion = float(np.max(np.abs(setup.reference_m - setup.reference_m[0])))
+    accel, lag = command_response(setup)
     return SafetyLimits(
         gap_min_m=-GAP_MARGIN_M, gap_max_m=rig.z_max_m + GAP_MARGIN_M, command_min_V=dac[0], command_max_V=dac[1],
         safe_command_V=safe_command_V(rig, dac), max_slew_V_per_s=(dac[1] - dac[0]) / (2.0 * period),
-        max_rate_m_per_s=0.5, stuck_cycles=max(20, math.ceil(0.1 / period)), stuck_tolerance_m=0.0,
-        stuck_actuation_V=0.05, stale_max_cycles=3, max_age_s=3.0 * period,
+        max_rate_m_per_s=0.5, stuck_cycles=max(20, math.ceil(0.1 / period)),
+        stuck_tolerance_m=STUCK_ADC_CODES * adc_code_m(setup),
+        stuck_accel_m_per_s2_per_V=accel, stuck_lag_s=lag, stuck_expected_m=STUCK_EXPECTED_M, stale_max_cycles=3, max_age_s=3.0 * period,
         max_tracking_error_m=TRACKING_MARGIN_M + excursion, tracking_cycles=max(5, math.ceil(0.05 / period)),
         continuous_current_A=2.0 * i0, i2t_limit_A2s=2.0 * i0 * i0)
 

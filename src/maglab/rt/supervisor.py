@@ -8,8 +8,11 @@ already writes the safe command (``safe_state_cycle == cycle``). The watchdog th
 supervisor through :meth:`Supervisor.trip` (thread-safe).
 
 Checks (kinds of fault): ``nan`` (non-finite reading), ``range`` (gap outside [gap_min_m, gap_max_m]), ``rate``
-(|dz/dt| between fresh readings above max_rate_m_per_s), ``stuck`` (the reading moves by no more than
-stuck_tolerance_m for stuck_cycles cycles while the command spans at least stuck_actuation_V), ``stale`` (more than
+(|dz/dt| between fresh readings above max_rate_m_per_s), ``stuck`` (see :func:`expected_motion_matrix`: the
+reading stays within stuck_tolerance_m of where it was for stuck_cycles cycles although the command over those
+cycles should have moved the ball by at least stuck_expected_m; a dither or a quantization limit cycle around a
+settled reading is too fast or too small to move the ball, a controller pushing against a sensor that does not
+answer is not), ``stale`` (more than
 stale_max_cycles consecutive cycles without a fresh reading: a new sequence number no older than max_age_s),
 ``tracking`` (|r - z| above max_tracking_error_m for tracking_cycles cycles), ``i2t`` (the coil's I^2 t above
 continuous_current_A^2 exceeds i2t_limit_A2s). A stale cycle inside the allowance is a HOLD: the controller is not
@@ -19,6 +22,8 @@ stepped and the previous command is kept (a missing sample), so nothing is compu
 import math
 import threading
 from dataclasses import asdict, dataclass
+
+import numpy as np
 
 from maglab.rt.errors import RealTimeError
 from maglab.rt.framing import sequence_gap
@@ -41,7 +46,9 @@ class SafetyLimits:
     max_rate_m_per_s: float = 0.5
     stuck_cycles: int = 50
     stuck_tolerance_m: float = 1e-9
-    stuck_actuation_V: float = 0.05
+    stuck_accel_m_per_s2_per_V: float = 40.0
+    stuck_lag_s: float = 0.005
+    stuck_expected_m: float = 1e-4
     stale_max_cycles: int = 3
     max_age_s: float = math.inf
     max_tracking_error_m: float = math.inf
@@ -53,12 +60,13 @@ class SafetyLimits:
         for name in ("gap_min_m", "gap_max_m", "command_min_V", "command_max_V", "safe_command_V"):
             check_real(getattr(self, name), name, OWNER, RealTimeError)
         for name in ("max_slew_V_per_s", "max_rate_m_per_s", "max_age_s", "max_tracking_error_m",
-                     "continuous_current_A", "i2t_limit_A2s", "stuck_actuation_V"):
+                     "continuous_current_A", "i2t_limit_A2s", "stuck_accel_m_per_s2_per_V", "stuck_expected_m"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0):
                 raise RealTimeError(f"The '{name}' parameter of {OWNER} must be a float > 0 (inf allowed). "
                                     f"Got {value!r} instead.")
         check_real(self.stuck_tolerance_m, "stuck_tolerance_m", OWNER, RealTimeError, minimum=0.0)
+        check_real(self.stuck_lag_s, "stuck_lag_s", OWNER, RealTimeError, minimum=0.0)
         for name in ("stuck_cycles", "stale_max_cycles", "tracking_cycles"):
             check_int(getattr(self, name), name, OWNER, RealTimeError, minimum=1)
         if self.gap_min_m >= self.gap_max_m:
@@ -71,6 +79,27 @@ class SafetyLimits:
 
     def to_dict(self):
         return {k: (v if not (isinstance(v, float) and math.isinf(v)) else None) for k, v in asdict(self).items()}
+
+
+def expected_motion_matrix(n, period_s, accel_m_per_s2_per_V, lag_s):
+    """The (n, n) matrix M such that ``M @ u`` is the gap motion (m) that the n commands ``u`` (V, oldest first)
+    should produce, as far as a constant reading can tell: the commands minus their mean (the equilibrium input
+    is not known), through a first-order lag of ``lag_s`` (the coil), times ``accel_m_per_s2_per_V`` (the ball's
+    acceleration per volt at the operating point), integrated twice from rest, minus the straight line that
+    fits it best (the ball's unknown position and velocity). The plant's own instability is left out, so the
+    motion is a lower bound of what an open loop would do."""
+    alpha = math.exp(-period_s / lag_s) if lag_s > 0.0 else 0.0
+    response = np.zeros(n)      # the position k samples after a unit command held for one sample
+    current = velocity = position = 0.0
+    for k in range(n):
+        response[k] = position
+        position += velocity * period_s
+        velocity += accel_m_per_s2_per_V * current * period_s
+        current = alpha * current + (1.0 - alpha) * (1.0 if k == 0 else 0.0)
+    lags = np.arange(n)[:, None] - np.arange(n)[None, :]
+    motion = np.where(lags >= 0, response[np.clip(lags, 0, None)], 0.0) @ (np.eye(n) - 1.0 / n)
+    trend = np.column_stack([np.ones(n), np.arange(n)])
+    return (np.eye(n) - trend @ np.linalg.pinv(trend)) @ motion
 
 
 @dataclass(frozen=True)
@@ -104,6 +133,9 @@ class Supervisor:
         self.limits = limits
         self.period_s = check_real(period_s, "period_s", "Supervisor", RealTimeError, minimum=0.0, strict_min=True)
         self._slew_per_cycle = limits.max_slew_V_per_s * self.period_s
+        self._motion = expected_motion_matrix(limits.stuck_cycles, self.period_s, limits.stuck_accel_m_per_s2_per_V,
+                                              limits.stuck_lag_s)
+        self._stuck_every = max(1, limits.stuck_cycles // 4)   # cycles between two evaluations of a stuck run
         self._i2t_floor = limits.continuous_current_A ** 2
         self._lock = threading.Lock()
         self.events = []
@@ -126,7 +158,8 @@ class Supervisor:
         self._tracking_run = 0
         self._stuck_ref = math.nan
         self._stuck_run = 0
-        self._cmd_lo = self._cmd_hi = self.command_V
+        self._cmd_ring = np.zeros(self.limits.stuck_cycles)   # the last stuck_cycles written commands
+        self._cmd_count = self._run_cmd_start = 0
         self.i2t_A2s = 0.0
 
     def trip(self, kind, cycle, now_ns, detail=""):
@@ -166,13 +199,16 @@ class Supervisor:
                 self.trip("rate", cycle, now_ns, f"{self._last_gap:.6g} -> {gap_m:.6g} m in {dt:.3g} s")
                 return SAFE
         if abs(gap_m - self._stuck_ref) > lim.stuck_tolerance_m or self._stuck_ref != self._stuck_ref:
-            self._stuck_ref, self._stuck_run = gap_m, 0
-            self._cmd_lo = self._cmd_hi = self.command_V
+            self._stuck_ref, self._stuck_run, self._run_cmd_start = gap_m, 0, self._cmd_count
         else:
             self._stuck_run += 1
-            if self._stuck_run >= lim.stuck_cycles and self._cmd_hi - self._cmd_lo >= lim.stuck_actuation_V:
-                self.trip("stuck", cycle, now_ns, f"gap {gap_m:.6g} m for {self._stuck_run} cycles")
-                return SAFE
+            window = self._cmd_count - self._run_cmd_start - lim.stuck_cycles
+            if self._stuck_run >= lim.stuck_cycles and window >= 0 and window % self._stuck_every == 0:
+                expected_m = self._expected_motion_m()
+                if expected_m >= lim.stuck_expected_m:
+                    self.trip("stuck", cycle, now_ns, f"gap {gap_m:.6g} m for {self._stuck_run} cycles; the "
+                              f"command should have moved it {expected_m:.3g} m")
+                    return SAFE
         if abs(reference_m - gap_m) > lim.max_tracking_error_m:
             self._tracking_run += 1
             if self._tracking_run >= lim.tracking_cycles:
@@ -204,11 +240,16 @@ class Supervisor:
         elif u < previous - self._slew_per_cycle:
             u = previous - self._slew_per_cycle
         self.command_V = u
-        if u < self._cmd_lo:
-            self._cmd_lo = u
-        elif u > self._cmd_hi:
-            self._cmd_hi = u
+        self._cmd_ring[self._cmd_count % self._cmd_ring.size] = u
+        self._cmd_count += 1
         return u
+
+    def _expected_motion_m(self):
+        """The peak-to-peak motion (m) the last stuck_cycles commands should have produced."""
+        ring, motion = self._cmd_ring, self._motion
+        i = self._cmd_count % ring.size   # the oldest command's slot
+        path = motion[:, :ring.size - i] @ ring[i:] + motion[:, ring.size - i:] @ ring[:i]
+        return float(path.max() - path.min())
 
     def hold_command(self):
         """The command to write on a HOLD cycle: the previous one (or the safe command when latched)."""
