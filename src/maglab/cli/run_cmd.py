@@ -1,7 +1,6 @@
 """``maglab run --scenario SCENARIO --backend dry|emulator`` and ``maglab emulate``: the controller in a real-time
 loop against the twin (simulated time, or a real-time emulator process over UDP), with the safety supervisor."""
 
-import signal
 import sys
 
 from maglab.cli.common import add_json_flag, emit
@@ -35,24 +34,17 @@ def _render(result):
     return "\n".join(lines)
 
 
-def _terminate(signum, frame):
-    raise KeyboardInterrupt
-
-
 def _run(args):
     scenario = load_scenario(args.scenario)
     plan = plan_run(scenario, duration_s=args.duration, faults=args.fault or (), warmup_cycles=args.warmup,
                     fifo_priority=args.fifo, cpu=args.cpu, lock_memory=args.mlock, spin_us=args.spin_us,
                     watchdog_timeout_s=None if args.watchdog_ms is None else args.watchdog_ms * 1e-3)
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        result = execute(plan, args.backend, log_dir=args.log_dir, log_format=args.log_format)
-    except KeyboardInterrupt:
-        sys.stderr.write("maglab: interrupted: coil off (safe command written), logs flushed\n")
-        return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    result = execute(plan, args.backend, log_dir=args.log_dir, log_format=args.log_format)
     emit(args, result, _render)
+    if result["stopped_by"] is not None:
+        sys.stderr.write(f"maglab: stopped by {result['stopped_by']}: coil off (safe command written), logs "
+                         "flushed\n")
+        return 130
 
 
 def _emulate(args):

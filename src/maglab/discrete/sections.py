@@ -286,6 +286,30 @@ class DifferenceEquationRunner:
         """The section states ((s1, s2) per section), a copy."""
         return tuple(tuple(s) for s in self._state)
 
+    def preload(self, output):
+        """Pre-load the controller so that its output is ``output`` (u's units) for a zero input (a bumpless start).
+
+        The section nearest to an integrator (its pole closest to z = 1) holds the output, the sections before
+        it are at rest, the ones after it in their steady state; with an exact integrator the output then stays,
+        with a slow lag it relaxes at the lag's pace. Section limits clip it."""
+        if not self._coef:
+            raise DiscretizationError("A controller without sections cannot be pre-loaded.")
+        distance = [abs(1.0 + a1 + a2) for _, _, _, a1, a2, _, _ in self._coef]
+        held = max(j for j, d in enumerate(distance) if d == min(distance))
+        dc = [(b0 + b1 + b2) / (1.0 + a1 + a2) for b0, b1, b2, a1, a2, _, _ in self._coef[held + 1:]]
+        downstream = self.deq.gain * math.prod(dc)
+        if downstream == 0.0 or not math.isfinite(downstream):
+            raise DiscretizationError(f"The controller's gain after its slowest section is {downstream!r}: no "
+                                      f"state gives the output {output!r}.")
+        self.reset()
+        x = 0.0
+        for j, ((b0, _, b2, _, a2, lo, hi), st) in enumerate(zip(self._coef, self._state)):
+            y = 0.0 if j < held else (float(output) / downstream if j == held else dc[j - held - 1] * x)
+            y = lo if y < lo else (hi if y > hi else y)
+            st[0] = y - b0 * x
+            st[1] = b2 * x - a2 * y
+            x = y
+
     def step(self, e):
         """Advance one sample with input ``e``; return the controller output u."""
         x = float(e)

@@ -15,6 +15,7 @@ import bisect
 import multiprocessing
 import os
 import select
+import signal
 import socket
 import time
 
@@ -37,6 +38,8 @@ def serve(config, host_address, report=None, port=0, stop=None, cpus=None):
     to run on (None: any)."""
     if host_address[0] != LOOPBACK:
         raise RealTimeError(f"The emulator talks on {LOOPBACK} only. Got host address {host_address[0]!r}.")
+    if stop is not None:   # spawned by a runner: a Ctrl-C on the terminal is the runner's to handle, not ours
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     if cpus:
         os.sched_setaffinity(0, cpus)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -8,7 +8,9 @@ missed; ``overrun_consecutive`` overruns in a row, or ``overrun_per_second`` wit
 supervisor (fault ``overrun``). During the loop the garbage collector is frozen and disabled and the
 interpreter's switch interval lowered to 100 us (so the log writer cannot hold the GIL for 5 ms).
 The deadline watchdog (a thread on real clocks, a hook called on the dry twin's ticks on the fake clock) forces
-the safe state if no cycle completes for ``watchdog_timeout_s``.
+the safe state if no cycle completes for ``watchdog_timeout_s``. A stop request (:meth:`Loop.request_stop`, from
+the SIGINT/SIGTERM handlers of :func:`stop_on_signals`) latches the safe state (event ``signal``) at the next
+cycle, which is logged like any other; then the loop ends and the log is flushed.
 """
 
 import ctypes
@@ -16,8 +18,10 @@ import ctypes.util
 import gc
 import math
 import os
+import signal
 import sys
 import threading
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -96,6 +100,7 @@ class LoopResult:
     cycles_held: int
     safe_state: bool
     faults: list = field(default_factory=list)
+    stopped_by: str | None = None
 
 
 def saved_scheduling():
@@ -187,6 +192,7 @@ class Loop:
         self.running = False
         self.heartbeat_ns = 0
         self.cycle = 0
+        self.stop_reason = None
         self.watchdog = Watchdog(self, int(options.watchdog_s * 1e9))
         period = options.period_s
         # injected host faults: (first cycle, stall ns); they fire on the first executed cycle at or after it
@@ -195,6 +201,12 @@ class Loop:
                               for s in options.host_faults if s.kind == "stall")
         self._exceptions = sorted(int(math.ceil(s.time_s / period - 1e-9))
                                   for s in options.host_faults if s.kind == "exception")
+
+    def request_stop(self, reason):
+        """Ask the loop to latch the safe state at its next cycle and end (safe to call from a signal handler:
+        it only sets a flag)."""
+        if self.stop_reason is None:
+            self.stop_reason = str(reason)
 
     def _stall_for(self, duration_ns):
         """The injected stall: a real sleep, or on the fake clock time passing in steps while the twin runs."""
@@ -256,6 +268,9 @@ class Loop:
                         break
                     deadline += late_slots * period_ns
                 self.cycle = k
+                stopping = self.stop_reason is not None   # this cycle writes the safe command, is logged, ends
+                if stopping:
+                    sup.trip("signal", k, wake, f"stop requested ({self.stop_reason})")
                 reading = backend.read(wake)
                 r = reference[k] if k < n_ref else reference[n_ref - 1]
                 gap = law.measured_gap_m(reading.sensor) if reading.sensor == reading.sensor else reading.sensor
@@ -306,6 +321,8 @@ class Loop:
                     ring[i, col["verdict"]] = verdict
                     ring[i, col["twin_status"]] = reading.status
                     log.commit()
+                if stopping:
+                    break
                 next_deadline = deadline + period_ns
                 if done > next_deadline:    # overrun: skip to the next deadline still ahead, no burst
                     overruns += 1
@@ -337,7 +354,26 @@ class Loop:
         return LoopResult(period_s=opts.period_s, deadline_ns=deadline_arr[:executed], wake_ns=wake_arr[:executed],
                           done_ns=done_arr[:executed], executed=executed, overruns=overruns, missed_cycles=missed,
                           warmup_cycles=warm, scheduling=scheduling, cycles_held=held, safe_state=sup.latched,
-                          faults=list(sup.events))
+                          faults=list(sup.events), stopped_by=self.stop_reason)
+
+
+@contextmanager
+def stop_on_signals(loop, signums=(signal.SIGINT, signal.SIGTERM)):
+    """Within the block, SIGINT and SIGTERM ask ``loop`` to stop (safe state at its next cycle, then the log is
+    flushed) instead of raising; the previous handlers come back after it. Off the main thread: no change."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        loop.request_stop(signal.Signals(signum).name)
+
+    previous = {signum: signal.signal(signum, handler) for signum in signums}
+    try:
+        yield
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, old)
 
 
 def timing_statistics(result):

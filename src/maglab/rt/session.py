@@ -6,6 +6,7 @@ reference, sensor calibration, ADC/DAC, disturbances, noise), so the run follows
 the controller acts on e = r - z_measured (m) and its output is added to the equilibrium driver input u0.
 """
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -20,7 +21,8 @@ from maglab.rt.emulator import EmulatorBackend
 from maglab.rt.errors import RealTimeError
 from maglab.rt.faults import HOST_KINDS, parse_fault
 from maglab.rt.log import COLUMN, RunLog, read_log
-from maglab.rt.runner import ControlLaw, Loop, RunOptions, timing_statistics
+from maglab.rt.runner import ControlLaw, Loop, RunOptions, stop_on_signals, timing_statistics
+from maglab.rt.softstart import SoftStart, run_reference, support_hold_input_V
 from maglab.rt.supervisor import SafetyLimits, Supervisor
 from maglab.rt.twin import TwinConfig
 from maglab.sim import kernel as K
@@ -28,6 +30,7 @@ from maglab.sim.metrics import compute_metrics
 from maglab.sim.setup import prepare
 
 BACKENDS = ("dry", "emulator")
+SUPPORT_SOFT_START = SoftStart(lift_off_s=2.0, landing_s=2.0)   # a run that starts on the support, by default
 GAP_MARGIN_M = 0.001          # the measured gap may lie this far outside the travel before 'range' trips
 TRACKING_MARGIN_M = 0.003     # beyond the largest reference change
 STUCK_ADC_CODES = 1.5         # a reading within this many ADC codes of where it was has not moved
@@ -42,6 +45,9 @@ class RunPlan:
     twin: TwinConfig
     limits: SafetyLimits
     options: RunOptions
+    soft_start: SoftStart
+    reference_m: np.ndarray   # per cycle: the scenario's, with the lift-off blend and the landing appended
+    preload_V: float | None   # the controller's pre-load (its output at the first cycle), None: from rest
 
 
 def safe_command_V(rig, dac):
@@ -85,14 +91,23 @@ def default_limits(setup):
         safe_command_V=safe_command_V(rig, dac), max_slew_V_per_s=(dac[1] - dac[0]) / (2.0 * period),
         max_rate_m_per_s=0.5, stuck_cycles=max(20, math.ceil(0.1 / period)),
         stuck_tolerance_m=STUCK_ADC_CODES * adc_code_m(setup),
-        stuck_accel_m_per_s2_per_V=accel, stuck_lag_s=lag, stuck_expected_m=STUCK_EXPECTED_M, stale_max_cycles=3, max_age_s=3.0 * period,
+        stuck_accel_m_per_s2_per_V=accel, stuck_lag_s=lag, stuck_expected_m=STUCK_EXPECTED_M,
+        stops_m=(0.0, float(rig.z_max_m)), stale_max_cycles=3, max_age_s=3.0 * period,
         max_tracking_error_m=TRACKING_MARGIN_M + excursion, tracking_cycles=max(5, math.ceil(0.05 / period)),
         continuous_current_A=2.0 * i0, i2t_limit_A2s=2.0 * i0 * i0)
 
 
-def plan_run(scenario, duration_s=None, faults=(), warmup_cycles=100, **loop_options):
+def starts_on_support(setup):
+    """True when the scenario's ball starts resting on the support (operating_point.start = "support")."""
+    return setup.scenario.operating_point.get("start", "equilibrium") == "support"
+
+
+def plan_run(scenario, duration_s=None, faults=(), warmup_cycles=100, soft_start=None, limits=None,
+             **loop_options):
     """Resolve ``scenario`` (a Scenario) for a run of ``duration_s`` (default: the scenario's) with ``faults``
-    (FaultSpec or 'KIND@TIME_S[:VALUE]' strings). ``loop_options`` go to :class:`RunOptions`."""
+    (FaultSpec or 'KIND@TIME_S[:VALUE]' strings). ``soft_start``: a SoftStart (default: SUPPORT_SOFT_START when
+    the ball starts on the support, none otherwise); ``limits``: SafetyLimits fields replacing the defaults;
+    ``loop_options`` go to :class:`RunOptions`."""
     if duration_s is not None:
         duration = float(duration_s)
         if not math.isfinite(duration) or duration <= 0.0:
@@ -100,14 +115,27 @@ def plan_run(scenario, duration_s=None, faults=(), warmup_cycles=100, **loop_opt
                                 f"Got {duration_s!r} instead.")
         scenario = scenario.replace(scenario={"duration_s": duration})
     setup = prepare(scenario)
+    if soft_start is None:
+        soft_start = SUPPORT_SOFT_START if starts_on_support(setup) else SoftStart()
     specs = tuple(parse_fault(f) if isinstance(f, str) else f for f in faults)
-    limits = default_limits(setup)
-    options = RunOptions(period_s=setup.period_s, n_cycles=setup.n_samples, warmup_cycles=warmup_cycles,
+    safety = default_limits(setup)
+    if limits:
+        known = [f.name for f in dataclasses.fields(SafetyLimits)]
+        for name in limits:
+            if name not in known:
+                raise RealTimeError(f"The 'supervisor.{name}' parameter is not a safety limit; known: "
+                                    f"{', '.join(known)}.")
+        safety = dataclasses.replace(safety, **limits)
+    reference = run_reference(setup.reference_m, setup.period_s, setup.rig.z_max_m, soft_start)
+    preload = None if soft_start.lift_off_s == 0.0 else \
+        support_hold_input_V(setup.plant, setup.rig) - setup.operating_point.driver_input_V
+    options = RunOptions(period_s=setup.period_s, n_cycles=reference.size, warmup_cycles=warmup_cycles,
                          host_faults=tuple(s for s in specs if s.kind in HOST_KINDS), **loop_options)
-    twin = TwinConfig.from_setup(setup, limits.safe_command_V, faults=tuple(s for s in specs
+    twin = TwinConfig.from_setup(setup, safety.safe_command_V, faults=tuple(s for s in specs
                                                                           if s.kind not in HOST_KINDS),
                                  silence_timeout_s=options.watchdog_s)
-    return RunPlan(setup=setup, twin=twin, limits=limits, options=options)
+    return RunPlan(setup=setup, twin=twin, limits=safety, options=options, soft_start=soft_start,
+                   reference_m=reference, preload_V=preload)
 
 
 def _record(rows, setup):
@@ -146,9 +174,11 @@ def execute(plan, backend="dry", log_dir=None, log_format="parquet", clock=None)
     if log_dir is None:
         log_dir = Path("maglab-runs") / f"{setup.scenario.name}-{backend}-{time.strftime('%Y%m%d-%H%M%S')}"
     log = RunLog(log_dir, log_format)
-    law = ControlLaw(runner=DifferenceEquationRunner(setup.difference_equation), reference_m=setup.reference_m,
+    law = ControlLaw(runner=DifferenceEquationRunner(setup.difference_equation), reference_m=plan.reference_m,
                      u0_V=setup.operating_point.driver_input_V,
                      curve=(setup.curve.breakpoints_m, setup.curve.slopes_V_per_m, setup.curve.intercepts_V))
+    if plan.preload_V is not None:
+        law.runner.preload(plan.preload_V)
     supervisor = Supervisor(plan.limits, setup.period_s)
     if backend == "dry":   # simulated time by default; a MonotonicClock runs the in-process twin in real time
         io, clock = DryBackend(plan.twin), clock or FakeClock()
@@ -157,17 +187,20 @@ def execute(plan, backend="dry", log_dir=None, log_format="parquet", clock=None)
         clock = clock or MonotonicClock(int(plan.options.spin_us * 1e3))
     loop = Loop(io, law, supervisor, clock, plan.options, log)
     try:
-        result = loop.run()
+        with stop_on_signals(loop):
+            result = loop.run()
     finally:
         io.close()
         log.close(supervisor.events)
     rows = read_log(log.folder)
-    metrics = compute_metrics(_record(rows, setup), setup.period_s, setup.rig.driver.mode == "voltage",
-                              setup.step_time_s, setup.step_m) if rows.shape[0] >= 2 else None
+    scenario_rows = rows[rows[:, COLUMN["cycle"]] < setup.n_samples]   # the landing is not the scenario's
+    metrics = compute_metrics(_record(scenario_rows, setup), setup.period_s, setup.rig.driver.mode == "voltage",
+                              setup.step_time_s, setup.step_m) if scenario_rows.shape[0] >= 2 else None
     return {
         "scenario": setup.scenario.name, "rig": setup.rig.name, "backend": backend,
         "duration_s": setup.scenario.duration_s, "timing": timing_statistics(result),
         "faults": [e.to_dict() for e in result.faults], "safe_state": result.safe_state,
+        "stopped_by": result.stopped_by, "soft_start": plan.soft_start.to_dict(),
         "cycles_held": result.cycles_held, "log_path": str(log.path), "log_format": log_format,
         "samples_logged": int(rows.shape[0]), "samples_lost": log.lost, "log_error": log.error,
         "backend_health": io.health(), "limits": plan.limits.to_dict(),

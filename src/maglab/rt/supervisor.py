@@ -12,7 +12,8 @@ Checks (kinds of fault): ``nan`` (non-finite reading), ``range`` (gap outside [g
 reading stays within stuck_tolerance_m of where it was for stuck_cycles cycles although the command over those
 cycles should have moved the ball by at least stuck_expected_m; a dither or a quantization limit cycle around a
 settled reading is too fast or too small to move the ball, a controller pushing against a sensor that does not
-answer is not), ``stale`` (more than
+answer is not; a reading within stop_band_m of one of stops_m, the ball resting on the support or held at the
+magnet face, is not checked), ``stale`` (more than
 stale_max_cycles consecutive cycles without a fresh reading: a new sequence number no older than max_age_s),
 ``tracking`` (|r - z| above max_tracking_error_m for tracking_cycles cycles), ``i2t`` (the coil's I^2 t above
 continuous_current_A^2 exceeds i2t_limit_A2s). A stale cycle inside the allowance is a HOLD: the controller is not
@@ -49,6 +50,8 @@ class SafetyLimits:
     stuck_accel_m_per_s2_per_V: float = 40.0
     stuck_lag_s: float = 0.005
     stuck_expected_m: float = 1e-4
+    stops_m: tuple = ()
+    stop_band_m: float = 2e-4
     stale_max_cycles: int = 3
     max_age_s: float = math.inf
     max_tracking_error_m: float = math.inf
@@ -67,6 +70,12 @@ class SafetyLimits:
                                     f"Got {value!r} instead.")
         check_real(self.stuck_tolerance_m, "stuck_tolerance_m", OWNER, RealTimeError, minimum=0.0)
         check_real(self.stuck_lag_s, "stuck_lag_s", OWNER, RealTimeError, minimum=0.0)
+        check_real(self.stop_band_m, "stop_band_m", OWNER, RealTimeError, minimum=0.0)
+        if not isinstance(self.stops_m, tuple):
+            raise RealTimeError(f"The 'stops_m' parameter of {OWNER} must be a tuple of gaps (m). "
+                                f"Got {self.stops_m!r} instead.")
+        for j, stop in enumerate(self.stops_m):
+            check_real(stop, f"stops_m[{j}]", OWNER, RealTimeError)
         for name in ("stuck_cycles", "stale_max_cycles", "tracking_cycles"):
             check_int(getattr(self, name), name, OWNER, RealTimeError, minimum=1)
         if self.gap_min_m >= self.gap_max_m:
@@ -198,7 +207,8 @@ class Supervisor:
             if abs(gap_m - self._last_gap) > lim.max_rate_m_per_s * max(dt, self.period_s):
                 self.trip("rate", cycle, now_ns, f"{self._last_gap:.6g} -> {gap_m:.6g} m in {dt:.3g} s")
                 return SAFE
-        if abs(gap_m - self._stuck_ref) > lim.stuck_tolerance_m or self._stuck_ref != self._stuck_ref:
+        if abs(gap_m - self._stuck_ref) > lim.stuck_tolerance_m or self._stuck_ref != self._stuck_ref or \
+                self._on_stop(gap_m):
             self._stuck_ref, self._stuck_run, self._run_cmd_start = gap_m, 0, self._cmd_count
         else:
             self._stuck_run += 1
@@ -243,6 +253,12 @@ class Supervisor:
         self._cmd_ring[self._cmd_count % self._cmd_ring.size] = u
         self._cmd_count += 1
         return u
+
+    def _on_stop(self, gap_m):
+        for stop in self.limits.stops_m:
+            if abs(gap_m - stop) <= self.limits.stop_band_m:
+                return True
+        return False
 
     def _expected_motion_m(self):
         """The peak-to-peak motion (m) the last stuck_cycles commands should have produced."""

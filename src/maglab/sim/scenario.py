@@ -140,7 +140,7 @@ def _check(value, kind, name):
     if kind == "real":
         return check_real(value, name, OWNER, ScenarioError)
     if kind == "reals":
-        if not isinstance(value, list) or not value:
+        if not isinstance(value, (list, tuple)) or not value:  # a tuple: Scenario.replace
             raise ScenarioError(f"The '{name}' parameter of {OWNER} must be a non-empty list of numbers. "
                                 f"Got {value!r} instead.")
         return tuple(check_real(v, f"{name}[{k}]", OWNER, ScenarioError) for k, v in enumerate(value))
