@@ -1,14 +1,20 @@
-"""``maglab run --scenario SCENARIO --backend dry|emulator`` and ``maglab emulate``: the controller in a real-time
-loop against the twin (simulated time, or a real-time emulator process over UDP), with the safety supervisor."""
+"""``maglab run [RUN.toml] [--scenario SCENARIO] [--backend dry|emulator]`` and ``maglab emulate``: the controller
+in a real-time loop against the twin (simulated time, or a real-time emulator process over UDP), with the safety
+supervisor. A run file (:mod:`maglab.rt.runfile`) gives every setting; the flags override it."""
 
 import sys
 
 from maglab.cli.common import add_json_flag, emit
 from maglab.rt.emulator import LOOPBACK, serve
 from maglab.rt.faults import FAULT_KINDS
+from maglab.rt.errors import RealTimeError
 from maglab.rt.log import FORMATS
+from maglab.rt.runfile import load_run_file
 from maglab.rt.session import BACKENDS, execute, plan_run
 from maglab.sim.scenario import bundled_scenario_names, load_scenario
+
+
+DEFAULT_WARMUP = 100
 
 
 def _ms(value):
@@ -26,6 +32,8 @@ def _render(result):
     for fault in result["faults"]:
         lines.append(f"fault {fault['kind']} at cycle {fault['cycle']} ({fault['time_s']:.4g} s): safe state from "
                      f"cycle {fault['safe_state_cycle']}; {fault['detail']}")
+    if result["stopped_by"] is not None:
+        lines.append(f"stopped by {result['stopped_by']}")
     lines.append("safe state latched at the end" if result["safe_state"] else "no fault: the loop ran to the end")
     lines.append(f"log {result['log_path']}: {result['samples_logged']} samples, {result['samples_lost']} lost")
     m = result["metrics"]
@@ -34,12 +42,33 @@ def _render(result):
     return "\n".join(lines)
 
 
+def _given(*values):
+    """The first of ``values`` that is not None: the flag, then the run file's value, then the default."""
+    return next((value for value in values if value is not None), None)
+
+
 def _run(args):
-    scenario = load_scenario(args.scenario)
-    plan = plan_run(scenario, duration_s=args.duration, faults=args.fault or (), warmup_cycles=args.warmup,
-                    fifo_priority=args.fifo, cpu=args.cpu, lock_memory=args.mlock, spin_us=args.spin_us,
-                    watchdog_timeout_s=None if args.watchdog_ms is None else args.watchdog_ms * 1e-3)
-    result = execute(plan, args.backend, log_dir=args.log_dir, log_format=args.log_format)
+    spec = load_run_file(args.run_file) if args.run_file else None
+    if spec is None and args.scenario is None:
+        raise RealTimeError("maglab run needs a run file (maglab run RUN.toml) or --scenario SCENARIO.")
+    if args.scenario is not None:   # the flag replaces the run file's whole [controller]
+        scenario, controller = load_scenario(args.scenario), None
+    else:
+        scenario, controller = spec.scenario, spec.controller
+    loop_options = dict(spec.loop_options) if spec else {}
+    for key, flag in (("fifo_priority", args.fifo), ("cpu", args.cpu), ("spin_us", args.spin_us),
+                      ("watchdog_timeout_s", None if args.watchdog_ms is None else args.watchdog_ms * 1e-3),
+                      ("lock_memory", True if args.mlock else None)):
+        if flag is not None:
+            loop_options[key] = flag
+    plan = plan_run(scenario, duration_s=_given(args.duration, spec and spec.duration_s),
+                    faults=args.fault if args.fault else (spec.faults if spec else ()),
+                    warmup_cycles=_given(args.warmup, spec and spec.warmup_cycles, DEFAULT_WARMUP),
+                    soft_start=spec and spec.soft_start, limits=spec and spec.limits, controller=controller,
+                    **loop_options)
+    result = execute(plan, _given(args.backend, spec and spec.backend, "dry"),
+                     log_dir=_given(args.log_dir, spec and spec.log_dir),
+                     log_format=_given(args.log_format, spec and spec.log_format, "parquet"))
     emit(args, result, _render)
     if result["stopped_by"] is not None:
         sys.stderr.write(f"maglab: stopped by {result['stopped_by']}: coil off (safe command written), logs "
@@ -57,8 +86,8 @@ def _emulate(args):
         return 130
 
 
-def _add_common(parser):
-    parser.add_argument("--scenario", required=True, metavar="SCENARIO",
+def _add_common(parser, scenario_required=True):
+    parser.add_argument("--scenario", required=scenario_required, metavar="SCENARIO",
                         help="scenario TOML file or bundled name: " + ", ".join(bundled_scenario_names()))
     parser.add_argument("--duration", type=float, metavar="S", help="run length in s (default: the scenario's)")
     parser.add_argument("--fault", action="append", metavar="KIND@TIME_S[:VALUE]",
@@ -70,16 +99,19 @@ def register(subparsers):
     parser = subparsers.add_parser(
         "run", help="run the controller in a real-time loop against the twin (dry) or the emulator",
         description="Run a scenario's controller in the real-time loop with the safety supervisor; "
-                    "see docs/real-time.md.")
-    _add_common(parser)
-    parser.add_argument("--backend", choices=BACKENDS, default="dry",
+                    "see docs/real-time.md. Flags override the run file.")
+    parser.add_argument("run_file", nargs="?", metavar="RUN.toml",
+                        help="run file: controller, backend, period, duration, timing, limits, supervisor, soft "
+                             "start, faults (docs/real-time.md)")
+    _add_common(parser, scenario_required=False)
+    parser.add_argument("--backend", choices=BACKENDS,
                         help="dry: the twin in simulated time; emulator: the twin in real time in another "
                              "process over UDP on 127.0.0.1")
     parser.add_argument("--log-dir", metavar="DIR", help="log folder (default: maglab-runs/SCENARIO-BACKEND-TIME)")
-    parser.add_argument("--log-format", choices=FORMATS, default="parquet")
-    parser.add_argument("--warmup", type=int, default=100, metavar="N",
-                        help="cycles left out of the timing statistics (default 100)")
-    parser.add_argument("--spin-us", type=float, default=300.0, metavar="US",
+    parser.add_argument("--log-format", choices=FORMATS)
+    parser.add_argument("--warmup", type=int, metavar="N",
+                        help=f"cycles left out of the timing statistics (default {DEFAULT_WARMUP})")
+    parser.add_argument("--spin-us", type=float, metavar="US",
                         help="spin this long before each deadline after sleeping (default 300 us)")
     parser.add_argument("--fifo", type=int, metavar="PRIO", help="request SCHED_FIFO at this priority")
     parser.add_argument("--cpu", type=int, metavar="N", help="pin the loop to CPU N")

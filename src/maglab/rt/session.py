@@ -103,18 +103,19 @@ def starts_on_support(setup):
 
 
 def plan_run(scenario, duration_s=None, faults=(), warmup_cycles=100, soft_start=None, limits=None,
-             **loop_options):
+             controller=None, **loop_options):
     """Resolve ``scenario`` (a Scenario) for a run of ``duration_s`` (default: the scenario's) with ``faults``
     (FaultSpec or 'KIND@TIME_S[:VALUE]' strings). ``soft_start``: a SoftStart (default: SUPPORT_SOFT_START when
     the ball starts on the support, none otherwise); ``limits``: SafetyLimits fields replacing the defaults;
-    ``loop_options`` go to :class:`RunOptions`."""
+    ``controller``: replaces the scenario's (see :func:`maglab.sim.setup.prepare`); ``loop_options`` go to
+    :class:`RunOptions`."""
     if duration_s is not None:
         duration = float(duration_s)
         if not math.isfinite(duration) or duration <= 0.0:
             raise RealTimeError(f"The '--duration' parameter of maglab run must be a float > 0 (s). "
                                 f"Got {duration_s!r} instead.")
         scenario = scenario.replace(scenario={"duration_s": duration})
-    setup = prepare(scenario)
+    setup = prepare(scenario, controller=controller)
     if soft_start is None:
         soft_start = SUPPORT_SOFT_START if starts_on_support(setup) else SoftStart()
     specs = tuple(parse_fault(f) if isinstance(f, str) else f for f in faults)

@@ -81,6 +81,9 @@ class SafetyLimits:
         if self.gap_min_m >= self.gap_max_m:
             raise RealTimeError(f"The 'gap_min_m' parameter of {OWNER} must be below gap_max_m = "
                                 f"{self.gap_max_m!r}. Got {self.gap_min_m!r} instead.")
+        if self.command_min_V >= self.command_max_V:
+            raise RealTimeError(f"The 'command_max_V' parameter of {OWNER} must be above command_min_V = "
+                                f"{self.command_min_V!r}. Got {self.command_max_V!r} instead.")
         if not self.command_min_V <= self.safe_command_V <= self.command_max_V:
             raise RealTimeError(f"The 'safe_command_V' parameter of {OWNER} must lie in [command_min_V, "
                                 f"command_max_V] = [{self.command_min_V!r}, {self.command_max_V!r}]. "
