@@ -58,7 +58,7 @@ def test_run_file_sets_every_part_of_the_run(tmp_path, capsys):
 
 
 def test_flags_override_the_run_file(tmp_path, capsys):
-    status, data = run_json(capsys, write(tmp_path, GOOD), "--duration", "0.3", "--log-dir",
+    _, data = run_json(capsys, write(tmp_path, GOOD), "--duration", "0.3", "--log-dir",
                             str(tmp_path / "other"), "--fault", "exception@0.1", "--warmup", "5")
     assert data["samples_logged"] == 31 and data["log_path"] == str(tmp_path / "other")
     assert [f["kind"] for f in data["faults"]] == ["controller_exception"] and data["faults"][0]["cycle"] == 10
@@ -85,7 +85,7 @@ def test_named_design_replaces_the_scenario_controller(tmp_path, capsys):
     write(tmp_path, '[controller]\nscenario = "default-1khz"\ndesign = "pid"\n[run]\nduration_s = 0.3\n'
                     'log_dir = "pid"\n')
     _, pid = run_json(capsys, str(tmp_path / "run.toml"))
-    _, thesis = run_json(capsys, "--scenario", "default-1khz", "--duration", "0.3", "--log-dir",
+    run_json(capsys, "--scenario", "default-1khz", "--duration", "0.3", "--log-dir",
                          str(tmp_path / "thesis"))
     commands = [read_log(tmp_path / d)[:, COLUMN["command_V"]] for d in ("pid", "thesis")]
     assert pid["faults"] == [] and not np.allclose(commands[0], commands[1])

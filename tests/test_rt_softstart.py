@@ -25,7 +25,7 @@ class RecordingDry(DryBackend):
     """The dry twin that records every command written (the loop's, the watchdog's and the final coil-off), and
     sends itself ``signum`` after the write of ``signal_cycle``."""
 
-    writes = []
+    writes: list = []
     signal_cycle = None
     signum = signal.SIGTERM
 
@@ -58,7 +58,7 @@ def test_lift_off_follows_the_ramp_without_a_kick(tmp_path):
     limits, period = plan.limits, plan.setup.period_s
     z, r, u = rows[:, COLUMN["true_gap_m"]], rows[:, COLUMN["reference_m"]], rows[:, COLUMN["command_V"]]
     assert np.all((u >= limits.command_min_V) & (u <= limits.command_max_V))
-    lift = int(round(plan.soft_start.lift_off_s / period))
+    lift = round(plan.soft_start.lift_off_s / period)
     hold_V = support_hold_input_V(plan.setup.plant, plan.setup.rig)
     assert r[0] == plan.setup.rig.z_max_m and u[0] == pytest.approx(hold_V, abs=0.1)   # the pre-loaded output
     assert np.max(u[:lift]) < hold_V + 0.1 and np.min(u[:lift]) > 0.0                  # no kick
@@ -72,7 +72,7 @@ def test_lift_off_follows_the_ramp_without_a_kick(tmp_path):
 
 def test_without_the_soft_start_the_controller_kicks(tmp_path):
     """The same start from rest with the 14 mm error at once: the command jumps to 9.5 V and the ball is lost."""
-    plan, result, rows = support_run(tmp_path, soft_start=SoftStart())
+    _, result, rows = support_run(tmp_path, soft_start=SoftStart())
     assert rows[0, COLUMN["command_V"]] > 5.0
     assert result["faults"] and result["faults"][0]["kind"] == "tracking"
 
@@ -86,7 +86,7 @@ def test_stop_ramps_down_and_lands_before_the_coil_goes_off(tmp_path, recording)
     assert np.array_equal(cycles, np.arange(plan.options.n_cycles)) and plan.options.n_cycles > n
     z, r, contact = rows[:, COLUMN["true_gap_m"]], rows[:, COLUMN["reference_m"]], rows[:, COLUMN["contact"]]
     assert np.all(np.diff(r[n - 1:]) >= 0.0) and r[-1] == support          # the reference ramps down to it
-    settle = int(round(plan.soft_start.settle_s / period))
+    settle = round(plan.soft_start.settle_s / period)
     assert np.all(contact[-settle:] == 1) and np.all(z[-settle:] == support)   # resting on the support
     touch = n + int(np.argmax(contact[n:] == 1))
     speed = (z[touch] - z[touch - 1]) / period

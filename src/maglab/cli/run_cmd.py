@@ -6,13 +6,12 @@ import sys
 
 from maglab.cli.common import add_json_flag, emit
 from maglab.rt.emulator import LOOPBACK, serve
-from maglab.rt.faults import FAULT_KINDS
 from maglab.rt.errors import RealTimeError
+from maglab.rt.faults import FAULT_KINDS
 from maglab.rt.log import FORMATS
 from maglab.rt.runfile import load_run_file
 from maglab.rt.session import BACKENDS, execute, plan_run
 from maglab.sim.scenario import bundled_scenario_names, load_scenario
-
 
 DEFAULT_WARMUP = 100
 
