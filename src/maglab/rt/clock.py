@@ -5,9 +5,22 @@
 so the loop and the supervisor are tested cycle by cycle without wall-clock time.
 """
 
+import ctypes
+import ctypes.util
 import time
 
 DEFAULT_SPIN_NS = 300_000  # the last 300 us before a deadline are spent spinning, not sleeping
+PR_SET_TIMERSLACK, PR_GET_TIMERSLACK = 29, 30
+
+
+def timer_slack_ns():
+    """The calling thread's timer slack (ns): how late the kernel may end its sleeps (default 50 us)."""
+    return ctypes.CDLL(ctypes.util.find_library("c")).prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0)
+
+
+def set_timer_slack_ns(slack_ns):
+    """Set the calling thread's timer slack (ns); True when the kernel accepted it."""
+    return ctypes.CDLL(ctypes.util.find_library("c")).prctl(PR_SET_TIMERSLACK, int(slack_ns), 0, 0, 0) == 0
 
 
 class MonotonicClock:

@@ -21,7 +21,7 @@ import time
 
 from maglab.rt import protocol
 from maglab.rt.backends import HOST_PHASE, SampleInbox
-from maglab.rt.clock import MonotonicClock
+from maglab.rt.clock import MonotonicClock, set_timer_slack_ns
 from maglab.rt.errors import RealTimeError
 from maglab.rt.twin import TwinEndpoint
 
@@ -42,6 +42,7 @@ def serve(config, host_address, report=None, port=0, stop=None, cpus=None):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     if cpus:
         os.sched_setaffinity(0, cpus)
+    set_timer_slack_ns(1)   # its select() timeouts end on time
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((LOOPBACK, port))
     sock.setblocking(False)

@@ -45,10 +45,11 @@ class RunLog:
     chunk_rows : int
         The writer writes at most this many rows per chunk.
     flush_interval_s : float
-        How often the writer wakes to drain the ring.
+        How often the writer drains the ring: when the loop kicks it (:meth:`kick`, right after a cycle's work,
+        so its chunk is written while the loop sleeps), or at the latest this long after its last drain.
     """
 
-    def __init__(self, folder, fmt="parquet", capacity=1 << 16, chunk_rows=4096, flush_interval_s=0.1):
+    def __init__(self, folder, fmt="parquet", capacity=1 << 16, chunk_rows=4096, flush_interval_s=1.0):
         if fmt not in FORMATS:
             raise RealTimeError(f"The 'log format' parameter must be one of {', '.join(FORMATS)}. Got {fmt!r}.")
         self.folder = Path(folder)
@@ -70,6 +71,7 @@ class RunLog:
         self.chunks = 0
         self.error = None
         self._stop = threading.Event()
+        self._kick = threading.Event()
         self._thread = threading.Thread(target=self._run, name="maglab-rt-log", daemon=True)
         self._csv = None
 
@@ -96,6 +98,10 @@ class RunLog:
         """Publish the row filled in :meth:`slot`."""
         self.head += 1
 
+    def kick(self):
+        """Wake the writer now (the loop calls this once per flush interval, after a cycle's work)."""
+        self._kick.set()
+
     def _drain(self):
         while self.tail < self.head:
             start = self.tail % self.capacity
@@ -120,7 +126,9 @@ class RunLog:
 
     def _run(self):
         try:
-            while not self._stop.wait(self.flush_interval_s):
+            while not self._stop.is_set():
+                self._kick.wait(self.flush_interval_s)
+                self._kick.clear()
                 self._drain()
             self._drain()
         except OSError as error:  # a full disk or a removed folder: reported with the run
@@ -129,6 +137,7 @@ class RunLog:
     def close(self, events=()):
         """Stop the writer after it has written every stored row; write ``events.json``. Returns the folder."""
         self._stop.set()
+        self._kick.set()
         if self._thread.is_alive():
             self._thread.join()
         if self._csv is not None:

@@ -5,10 +5,15 @@ Deadlines are ``start_ns + k * period_ns`` on the clock (integer ns); the loop s
 :class:`maglab.rt.clock.MonotonicClock`). Overrun policy: a cycle that ends after the next deadline is an overrun;
 the loop then goes to the next deadline still ahead (no burst of catch-up cycles) and counts the skipped ones as
 missed; ``overrun_consecutive`` overruns in a row, or ``overrun_per_second`` within one second, trip the
-supervisor (fault ``overrun``). During the loop the garbage collector is frozen and disabled and the
-interpreter's switch interval lowered to 100 us (so the log writer cannot hold the GIL for 5 ms).
+supervisor (fault ``overrun``). During the loop the garbage collector is frozen and disabled, and the other
+Python threads (log writer, watchdog) are kept out of the loop's critical window (the spin before a deadline and
+the cycle's work): they are woken right after a cycle's work, while the loop sleeps, and the interpreter's switch
+interval is set longer than that window (:func:`loop_switch_interval_s`), so a thread that wakes inside it waits
+for the loop's sleep instead of forcing a GIL hand-over (a hand-over costs the loop a wake-up, 0.1-1 ms on this
+VM). The loop thread's timer slack is 1 ns (precise sleeps).
 The deadline watchdog (a thread on real clocks, a hook called on the dry twin's ticks on the fake clock) forces
-the safe state if no cycle completes for ``watchdog_timeout_s``. A stop request (:meth:`Loop.request_stop`, from
+the safe state if no cycle completes for ``watchdog_timeout_s``; the thread sleeps until that timeout after the
+last completed cycle plus a quarter period (inside the loop's sleep), so a live loop wakes it once per timeout. A stop request (:meth:`Loop.request_stop`, from
 the SIGINT/SIGTERM handlers of :func:`stop_on_signals`) latches the safe state (event ``signal``) at the next
 cycle, which is logged like any other; then the loop ends and the log is flushed.
 """
@@ -18,6 +23,7 @@ import ctypes.util
 import gc
 import math
 import os
+import resource
 import signal
 import sys
 import threading
@@ -26,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from maglab.rt.clock import set_timer_slack_ns, timer_slack_ns
 from maglab.rt.errors import RealTimeError
 from maglab.rt.faults import WINDOW_DEFAULT_S, value_or_default
 from maglab.rt.log import COLUMN
@@ -33,8 +40,14 @@ from maglab.rt.supervisor import FRESH, HOLD
 from maglab.sim.sensors import curve_gap_m
 from maglab.validate import check_int, check_real
 
-LOOP_SWITCH_INTERVAL_S = 1e-4
 MCL_CURRENT, MCL_FUTURE = 1, 2
+WATCHDOG_PHASE = 0.25   # the watchdog checks this fraction of a period after the timeout (in the loop's sleep)
+
+
+def loop_switch_interval_s(options):
+    """The interpreter's switch interval during the loop (s): twice the spin plus a period's tenth, at least 1 ms,
+    so another thread waiting for the GIL does not force it away inside the loop's critical window."""
+    return max(1e-3, 2.0 * options.spin_us * 1e-6 + 0.1 * options.period_s)
 
 
 @dataclass(frozen=True)
@@ -101,23 +114,32 @@ class LoopResult:
     safe_state: bool
     faults: list = field(default_factory=list)
     stopped_by: str | None = None
+    voluntary_switches: int = 0     # the loop thread's context switches during the loop: it blocked (sleep, GIL)
+    involuntary_switches: int = 0   # ... it was preempted (other processes' load)
+
+
+def _libc():
+    return ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
 
 
 def saved_scheduling():
-    """(policy, priority, CPU set) of the calling thread, for :func:`restore_scheduling`."""
-    return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, os.sched_getaffinity(0)
+    """(policy, priority, CPU set, timer slack ns) of the calling thread, for :func:`restore_scheduling`."""
+    return (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, os.sched_getaffinity(0),
+            timer_slack_ns())
 
 
 def restore_scheduling(saved, options):
     """Undo :func:`apply_scheduling` after the loop (the run's analysis must not run under SCHED_FIFO)."""
-    policy, priority, cpus = saved
+    policy, priority, cpus, slack = saved
+    if slack > 0:
+        set_timer_slack_ns(slack)
     try:
         os.sched_setscheduler(0, policy, os.sched_param(priority))
         os.sched_setaffinity(0, cpus)
     except OSError:
         pass  # nothing was changed, or the old setting is no longer permitted: keep the current one
     if options.lock_memory:
-        ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True).munlockall()
+        _libc().munlockall()
 
 
 def apply_scheduling(options):
@@ -139,15 +161,17 @@ def apply_scheduling(options):
             parts.append(f"no CPU affinity (CPU {options.cpu} refused: {error})")
     else:
         parts.append("no CPU affinity")
+    libc = _libc()
     if options.lock_memory:
-        libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
         if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
             parts.append("memory locked (mlockall)")
         else:
             parts.append(f"memory not locked (mlockall refused: {os.strerror(ctypes.get_errno())})")
     else:
         parts.append("memory not locked")
-    parts.append("gc frozen and disabled in the loop")
+    parts.append("timer slack 1 ns" if set_timer_slack_ns(1) else "default timer slack (1 ns refused)")
+    parts.append(f"spin {options.spin_us:g} us, switch interval {loop_switch_interval_s(options) * 1e3:g} ms, "
+                 "log writer and watchdog woken in the loop's sleep, gc frozen and disabled in the loop")
     return ", ".join(parts)
 
 
@@ -155,9 +179,10 @@ class Watchdog:
     """Forces the safe state when no cycle has completed for ``timeout_ns``. :meth:`check` is called by a thread
     (real clock) or by the dry twin before each of its ticks (fake clock)."""
 
-    def __init__(self, loop, timeout_ns):
+    def __init__(self, loop, timeout_ns, phase_ns=0):
         self.loop = loop
         self.timeout_ns = timeout_ns
+        self.phase_ns = phase_ns
         self._stop = threading.Event()
         self._thread = None
 
@@ -169,10 +194,17 @@ class Watchdog:
                                      f"no cycle completed for {(now_ns - loop.heartbeat_ns) * 1e-6:.3g} ms")
                 loop.backend.write(loop.supervisor.limits.safe_command_V, loop.cycle, now_ns)
 
-    def start(self, clock):
+    def start(self, clock, cpus=None):
+        """Start the thread (on ``cpus`` when given: off the loop's CPU). It sleeps until ``timeout + phase``
+        after the last completed cycle, checks, and sleeps again."""
         def watch():
-            while not self._stop.wait(self.timeout_ns * 0.25e-9):
-                self.check(clock.now_ns())
+            if cpus:
+                os.sched_setaffinity(0, cpus)
+            wait_ns = self.timeout_ns + self.phase_ns
+            while not self._stop.wait(wait_ns * 1e-9):
+                now = clock.now_ns()
+                self.check(now)
+                wait_ns = max(self.timeout_ns // 4, self.loop.heartbeat_ns + self.timeout_ns + self.phase_ns - now)
         self._thread = threading.Thread(target=watch, name="maglab-rt-watchdog", daemon=True)
         self._thread.start()
 
@@ -193,7 +225,7 @@ class Loop:
         self.heartbeat_ns = 0
         self.cycle = 0
         self.stop_reason = None
-        self.watchdog = Watchdog(self, int(options.watchdog_s * 1e9))
+        self.watchdog = Watchdog(self, int(options.watchdog_s * 1e9), int(WATCHDOG_PHASE * options.period_s * 1e9))
         period = options.period_s
         # injected host faults: (first cycle, stall ns); they fire on the first executed cycle at or after it
         self._stalls = sorted((int(math.ceil(s.time_s / period - 1e-9)),
@@ -246,7 +278,9 @@ class Loop:
         gc.collect()
         gc.freeze()
         gc.disable()
-        sys.setswitchinterval(LOOP_SWITCH_INTERVAL_S)
+        sys.setswitchinterval(loop_switch_interval_s(opts))
+        flush_ns, last_flush = int(log.flush_interval_s * 1e9), 0
+        usage = resource.getrusage(resource.RUSAGE_THREAD)
         try:
             start = backend.open(clock)   # before the scheduling: a spawned emulator must not inherit it
             scheduling = "simulated time (fake clock): no scheduling applied" if clock.simulated else \
@@ -255,7 +289,8 @@ class Loop:
             self.heartbeat_ns = clock.now_ns()
             self.running = True
             if not clock.simulated:
-                self.watchdog.start(clock)
+                others = set(saved[2]) - os.sched_getaffinity(0) if opts.cpu is not None else None
+                self.watchdog.start(clock, others or None)
             while k < n:
                 deadline = target = start + k * period_ns   # lateness is measured against the target slept to
                 clock.sleep_until(target)
@@ -321,6 +356,9 @@ class Loop:
                     ring[i, col["verdict"]] = verdict
                     ring[i, col["twin_status"]] = reading.status
                     log.commit()
+                if wake - last_flush >= flush_ns:   # the writer works while the loop sleeps
+                    log.kick()
+                    last_flush = wake
                 if stopping:
                     break
                 next_deadline = deadline + period_ns
@@ -350,11 +388,14 @@ class Loop:
             with self.write_lock:   # the coil off first, whatever ended the loop
                 backend.write(sup.limits.safe_command_V, self.cycle, clock.now_ns())
             self.watchdog.stop()
+        used = resource.getrusage(resource.RUSAGE_THREAD)
         warm = min(opts.warmup_cycles, max(0, executed - 2))
         return LoopResult(period_s=opts.period_s, deadline_ns=deadline_arr[:executed], wake_ns=wake_arr[:executed],
                           done_ns=done_arr[:executed], executed=executed, overruns=overruns, missed_cycles=missed,
                           warmup_cycles=warm, scheduling=scheduling, cycles_held=held, safe_state=sup.latched,
-                          faults=list(sup.events), stopped_by=self.stop_reason)
+                          faults=list(sup.events), stopped_by=self.stop_reason,
+                          voluntary_switches=used.ru_nvcsw - usage.ru_nvcsw,
+                          involuntary_switches=used.ru_nivcsw - usage.ru_nivcsw)
 
 
 @contextmanager
@@ -398,4 +439,5 @@ def timing_statistics(result):
         "execution_p99_s": pct(execution, 99), "execution_max_s": float(np.max(execution)) if late.size else None,
         "overruns": result.overruns, "missed_cycles": result.missed_cycles, "executed_cycles": result.executed,
         "warmup_cycles": w, "scheduling": result.scheduling,
+        "voluntary_switches": result.voluntary_switches, "involuntary_switches": result.involuntary_switches,
     }
