@@ -2,47 +2,159 @@
 rig's 100 Hz (scenario default), the emulator running as another process on the same machine, UDP on 127.0.0.1.
 
     python bench/rt_timing.py [--duration 60] [--fifo PRIO] [--cpu N] [--mlock] [--spin-us 300] [--only 1khz|100hz]
+                              [--no-baseline]
 
-Prints, per rate, the ``timing`` object of ``maglab run --json`` (after the 100-cycle warm-up), the faults the
-supervisor latched, the emulator's and the link's counters, and the scheduling that was in force. The logs go
-to a temporary folder that is removed afterwards.
+Prints, per rate, the Must-show figures against their targets (lateness p99 <= 50 us, missed cycles <= 0.1 %
+after the 100-cycle warm-up), then p99.9, max, execution time, overruns, the scheduling that was in force, the
+loop thread's context switches per cycle (voluntary: it blocked, on its sleep or on the GIL; involuntary: other
+processes preempted it), the machine's load average before and after, the faults the supervisor latched and the
+emulator's and the link's counters; then the whole result as JSON. The logs go to a temporary folder that is
+removed afterwards.
+
+Baseline (printed first, same duration, 1 kHz): the simplest loop a user would write, as the issue describes
+it: absolute deadlines on time.monotonic_ns, time.sleep until 300 us before each, then a spin, normal
+scheduling, one UDP round trip per cycle to an echo process on 127.0.0.1; its lateness is measured the same way
+(wake-up minus deadline, after the same warm-up). What it lacks against maglab's loop is the work: the twin's
+RK4 in the other process, the supervisor, the controller, the log writer and the watchdog threads.
 """
 
 import argparse
 import json
+import multiprocessing
+import os
+import socket
 import tempfile
+import time
 from pathlib import Path
+
+import numpy as np
 
 from maglab.rt.session import execute, plan_run
 from maglab.sim.scenario import load_scenario
 
 RATES = {"1khz": "default-1khz", "100hz": "default"}
+TARGET_LATENESS_P99_S = 50e-6
+TARGET_MISSED_FRACTION = 0.001
+
+
+def _echo(queue):
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    queue.put(sock.getsockname()[1])
+    while True:
+        data, address = sock.recvfrom(2048)
+        if data == b"stop":
+            return
+        sock.sendto(data, address)
+
+
+def plain_loop(duration_s, period_s=1e-3, spin_ns=300_000, warmup_cycles=100):
+    """The baseline loop (module docstring): lateness p50/p99/p99.9/max (s) and the cycles woken more than a
+    period late, after the warm-up."""
+    context = multiprocessing.get_context("spawn")
+    queue = context.Queue()
+    echo = context.Process(target=_echo, args=(queue,), daemon=True)
+    echo.start()
+    address = ("127.0.0.1", queue.get(timeout=60))
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(1.0)
+    period_ns = round(period_s * 1e9)
+    n = round(duration_s / period_s)
+    late = np.zeros(n, dtype=np.int64)
+    start = time.monotonic_ns() + 10 * period_ns
+    for k in range(n):
+        deadline = start + k * period_ns
+        remaining = deadline - time.monotonic_ns() - spin_ns
+        if remaining > 0:
+            time.sleep(remaining * 1e-9)
+        while time.monotonic_ns() < deadline:
+            pass
+        late[k] = time.monotonic_ns() - deadline
+        sock.sendto(b"x" * 40, address)
+        sock.recv(2048)
+    sock.sendto(b"stop", address)
+    echo.join()
+    w = late[warmup_cycles:] * 1e-9
+    return {"lateness_p50_s": float(np.percentile(w, 50)), "lateness_p99_s": float(np.percentile(w, 99)),
+            "lateness_p999_s": float(np.percentile(w, 99.9)), "lateness_max_s": float(w.max()),
+            "late_by_a_period": int(np.sum(w > period_s)), "cycles": int(w.size)}
+
+
+def _us(value):
+    return "n/a" if value is None else f"{value * 1e6:.1f} us"
+
+
+def summary(rate, scenario, duration_s, plan, result, load_before, load_after):
+    """The Must-show figures of one run, as a dict."""
+    timing = result["timing"]
+    cycles = plan.options.n_cycles - timing["warmup_cycles"]
+    executed = max(1, timing["executed_cycles"])
+    period = np.array([timing["period_p99_s"] or np.nan]) - plan.setup.period_s
+    return {"rate": rate, "scenario": scenario, "duration_s": duration_s, "timing": timing,
+            "lateness_p99_s": timing["jitter_p99_s"], "period_p99_minus_T_s": float(period[0]),
+            "missed_fraction_after_warmup": timing["missed_cycles"] / cycles,
+            "meets_lateness_target": timing["jitter_p99_s"] is not None and
+            timing["jitter_p99_s"] <= TARGET_LATENESS_P99_S,
+            "meets_missed_target": timing["missed_cycles"] / cycles <= TARGET_MISSED_FRACTION,
+            "voluntary_switches_per_cycle": timing["voluntary_switches"] / executed,
+            "involuntary_switches_per_cycle": timing["involuntary_switches"] / executed,
+            "load_average_before": load_before, "load_average_after": load_after,
+            "faults": result["faults"], "samples_logged": result["samples_logged"],
+            "samples_lost": result["samples_lost"], "cycles_held": result["cycles_held"],
+            "backend_health": result["backend_health"]}
+
+
+def render(s):
+    t = s["timing"]
+    return "\n".join([
+        f"== {s['rate']} ({s['scenario']}, {s['duration_s']:g} s, emulator on this machine) ==",
+        f"scheduling: {t['scheduling']}",
+        f"lateness p99 {_us(s['lateness_p99_s'])} (target <= 50 us: "
+        f"{'met' if s['meets_lateness_target'] else 'NOT met'}); missed cycles after warm-up "
+        f"{t['missed_cycles']} = {100 * s['missed_fraction_after_warmup']:.3f} % (target <= 0.1 %: "
+        f"{'met' if s['meets_missed_target'] else 'NOT met'})",
+        f"lateness p50 {_us(t['jitter_p50_s'])}, p99.9 {_us(t['jitter_p999_s'])}, max {_us(t['jitter_max_s'])}; "
+        f"period p99 - T {_us(s['period_p99_minus_T_s'])}; execution p99 {_us(t['execution_p99_s'])}, max "
+        f"{_us(t['execution_max_s'])}; {t['overruns']} overruns; {s['cycles_held']} held cycles",
+        f"loop thread context switches per cycle: voluntary {s['voluntary_switches_per_cycle']:.3f}, "
+        f"involuntary {s['involuntary_switches_per_cycle']:.3f}; load average before "
+        f"{s['load_average_before']:.2f}, after {s['load_average_after']:.2f}",
+        "faults: " + (", ".join(f"{f['kind']} at cycle {f['cycle']} ({f['detail']})" for f in s["faults"])
+                      or "none"),
+        f"samples logged {s['samples_logged']}, lost {s['samples_lost']}"])
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--fifo", type=int, default=None)
-    parser.add_argument("--cpu", type=int, default=None)
+    parser.add_argument("--cpu", type=int, default=None, help="pin the loop to CPU N, the emulator to the others")
     parser.add_argument("--mlock", action="store_true")
     parser.add_argument("--spin-us", type=float, default=300.0)
     parser.add_argument("--only", choices=sorted(RATES))
+    parser.add_argument("--no-baseline", action="store_true", help="skip the plain-loop baseline")
     args = parser.parse_args()
+    results = []
+    if not args.no_baseline:
+        load_before = os.getloadavg()[0]
+        base = plain_loop(args.duration)
+        print(f"== baseline: plain loop, 1 kHz, {args.duration:g} s (load average {load_before:.2f} before, "
+              f"{os.getloadavg()[0]:.2f} after) ==\nlateness p50 {_us(base['lateness_p50_s'])}, p99 "
+              f"{_us(base['lateness_p99_s'])}, p99.9 {_us(base['lateness_p999_s'])}, max "
+              f"{_us(base['lateness_max_s'])}; {base['late_by_a_period']} of {base['cycles']} cycles woke more "
+              "than a period late", flush=True)
+        results.append({"rate": "baseline-1khz", **base, "load_average_before": load_before})
     for rate, scenario in RATES.items():
         if args.only and rate != args.only:
             continue
         plan = plan_run(load_scenario(scenario), duration_s=args.duration, fifo_priority=args.fifo, cpu=args.cpu,
                         lock_memory=args.mlock, spin_us=args.spin_us)
+        load_before = os.getloadavg()[0]
         with tempfile.TemporaryDirectory() as folder:
             result = execute(plan, "emulator", log_dir=Path(folder) / "log")
-        timing = result["timing"]
-        cycles = plan.options.n_cycles - timing["warmup_cycles"]
-        summary = {"rate": rate, "scenario": scenario, "duration_s": args.duration, "timing": timing,
-                   "missed_fraction_after_warmup": timing["missed_cycles"] / cycles,
-                   "faults": result["faults"], "samples_logged": result["samples_logged"],
-                   "samples_lost": result["samples_lost"], "cycles_held": result["cycles_held"],
-                   "backend_health": result["backend_health"]}
-        print(json.dumps(summary, indent=2))
+        results.append(summary(rate, scenario, args.duration, plan, result, load_before, os.getloadavg()[0]))
+        print(render(results[-1]), flush=True)
+    print(json.dumps(results, indent=2))
 
 
 if __name__ == "__main__":
