@@ -1,8 +1,12 @@
 """Timing of the real-time loop against the emulator (issue 12): 60 s at 1 kHz (scenario default-1khz) and at the
 rig's 100 Hz (scenario default), the emulator running as another process on the same machine, UDP on 127.0.0.1.
 
-    python bench/rt_timing.py [--duration 60] [--fifo PRIO] [--cpu N] [--mlock] [--spin-us 300] [--only 1khz|100hz]
-                              [--no-baseline]
+    python bench/rt_timing.py [--duration 60] [--fifo PRIO] [--cpu N] [--normal] [--mlock] [--spin-us US]
+                              [--only 1khz|100hz] [--no-baseline]
+
+Scheduling: by default the loop asks for SCHED_FIFO 50 on the last CPU and the emulator for SCHED_FIFO 49 on the
+others (what the output's "scheduling" line says was granted); ``--normal`` runs both under SCHED_OTHER without
+affinity.
 
 Prints, per rate, the Must-show figures against their targets (lateness p99 <= 50 us, missed cycles <= 0.1 %
 after the 100-cycle warm-up), then p99.9, max, execution time, overruns, the scheduling that was in force, the
@@ -127,13 +131,17 @@ def render(s):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0)
-    parser.add_argument("--fifo", type=int, default=None)
-    parser.add_argument("--cpu", type=int, default=None, help="pin the loop to CPU N, the emulator to the others")
+    parser.add_argument("--fifo", type=int, default=50, help="SCHED_FIFO priority of the loop (default 50)")
+    parser.add_argument("--cpu", type=int, default=max(os.sched_getaffinity(0)),
+                        help="pin the loop to CPU N, the emulator to the others (default: the last CPU)")
+    parser.add_argument("--normal", action="store_true", help="SCHED_OTHER, no affinity")
     parser.add_argument("--mlock", action="store_true")
-    parser.add_argument("--spin-us", type=float, default=300.0)
+    parser.add_argument("--spin-us", type=float, default=None, help="default: max(300 us, a tenth of the period)")
     parser.add_argument("--only", choices=sorted(RATES))
     parser.add_argument("--no-baseline", action="store_true", help="skip the plain-loop baseline")
     args = parser.parse_args()
+    if args.normal:
+        args.fifo = args.cpu = None
     results = []
     if not args.no_baseline:
         load_before = os.getloadavg()[0]

@@ -111,7 +111,7 @@ def register(subparsers):
     parser.add_argument("--warmup", type=int, metavar="N",
                         help=f"cycles left out of the timing statistics (default {DEFAULT_WARMUP})")
     parser.add_argument("--spin-us", type=float, metavar="US",
-                        help="spin this long before each deadline after sleeping (default 300 us)")
+                        help="spin this long before each deadline after sleeping (default max(300 us, T/10))")
     parser.add_argument("--fifo", type=int, metavar="PRIO", help="request SCHED_FIFO at this priority")
     parser.add_argument("--cpu", type=int, metavar="N", help="pin the loop to CPU N")
     parser.add_argument("--mlock", action="store_true", help="lock the process's memory (mlockall)")

@@ -31,11 +31,11 @@ MAX_SILENCE_S = 10.0
 MAX_DATAGRAM = 2048
 
 
-def serve(config, host_address, report=None, port=0, stop=None, cpus=None):
+def serve(config, host_address, report=None, port=0, stop=None, cpus=None, fifo_priority=None):
     """Run the emulator until stopped. ``host_address``: (ip, port) the samples go to; ``report``: a queue that
     receives ("port", n) once bound and ("stats", dict) at the end; ``port``: the UDP port to bind (0: any);
     ``stop``: an event that ends it out of band (the link-loss fault drops the stop frame too); ``cpus``: the CPUs
-    to run on (None: any)."""
+    to run on (None: any); ``fifo_priority``: SCHED_FIFO at that priority when permitted (None: normal)."""
     if host_address[0] != LOOPBACK:
         raise RealTimeError(f"The emulator talks on {LOOPBACK} only. Got host address {host_address[0]!r}.")
     if stop is not None:   # spawned by a runner: a Ctrl-C on the terminal is the runner's to handle, not ours
@@ -43,6 +43,13 @@ def serve(config, host_address, report=None, port=0, stop=None, cpus=None):
     if cpus:
         os.sched_setaffinity(0, cpus)
     set_timer_slack_ns(1)   # its select() timeouts end on time
+    scheduling = "SCHED_OTHER"
+    if fifo_priority is not None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo_priority))
+            scheduling = f"SCHED_FIFO priority {fifo_priority}"
+        except OSError as error:
+            scheduling = f"SCHED_OTHER (SCHED_FIFO {fifo_priority} refused: {error})"
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((LOOPBACK, port))
     sock.setblocking(False)
@@ -98,7 +105,7 @@ def serve(config, host_address, report=None, port=0, stop=None, cpus=None):
     finally:
         sock.close()
         if report is not None:
-            report.put(("stats", {"emulator_samples": endpoint.k, "emulator_late_periods": late_periods,
+            report.put(("stats", {"emulator_scheduling": scheduling, "emulator_samples": endpoint.k, "emulator_late_periods": late_periods,
                                   "emulator_commands_received": endpoint.commands_received,
                                   "emulator_commands_late": endpoint.commands_late,
                                   "emulator_frames_rejected": endpoint.frames_rejected,
@@ -107,12 +114,14 @@ def serve(config, host_address, report=None, port=0, stop=None, cpus=None):
 
 class EmulatorBackend:
     """The host's side of the emulator: starts it in a spawned process on open, stops it on close. ``host_cpu``:
-    the CPU the host loop is pinned to; the emulator then runs on the other CPUs."""
+    the CPU the host loop is pinned to; the emulator then runs on the other CPUs. ``fifo_priority``: the host's
+    SCHED_FIFO priority; the emulator then asks for one less (a twin starved by other processes goes stale)."""
 
     name = "emulator"
 
-    def __init__(self, config, host_cpu=None):
+    def __init__(self, config, host_cpu=None, fifo_priority=None):
         self.config = config
+        self.fifo_priority = None if fifo_priority is None else max(1, fifo_priority - 1)
         self.cpus = None if host_cpu is None else (set(os.sched_getaffinity(0)) - {host_cpu}) or None
         self.inbox = SampleInbox()
         self.period_ns = int(round(config.period_s * 1e9))
@@ -133,7 +142,7 @@ class EmulatorBackend:
         self._stop = context.Event()
         self._process = context.Process(target=serve, name="maglab-emulator", daemon=True,
                                         args=(self.config, self._sock.getsockname(), self._queue, 0, self._stop,
-                                              self.cpus))
+                                              self.cpus, self.fifo_priority))
         self._process.start()
         kind, port = self._queue.get(timeout=START_TIMEOUT_S)
         self._emulator = (LOOPBACK, port)

@@ -41,6 +41,7 @@ from maglab.sim.sensors import curve_gap_m
 from maglab.validate import check_int, check_real
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
+SPIN_MIN_US, SPIN_PERIOD_FRACTION = 300.0, 0.1   # the default spin: max(300 us, a tenth of the period)
 WATCHDOG_PHASE = 0.25   # the watchdog checks this fraction of a period after the timeout (in the loop's sleep)
 
 
@@ -53,8 +54,10 @@ def loop_switch_interval_s(options):
 @dataclass(frozen=True)
 class RunOptions:
     """How the loop runs. ``watchdog_timeout_s`` None: max(5 periods, 10 ms). ``spin_us``: the real clock spins
-    this long before each deadline (after sleeping). ``fifo_priority`` None: normal scheduling; ``cpu`` None: no
-    affinity; ``lock_memory``: mlockall(MCL_CURRENT | MCL_FUTURE)."""
+    this long before each deadline (after sleeping); None: max(300 us, a tenth of the period), since the wake-up
+    after a long sleep is later on a VM (at 100 Hz a 300 us spin left p99 lateness at 80 us, 1 ms at 14 us).
+    ``fifo_priority`` None: normal scheduling; ``cpu`` None: no affinity; ``lock_memory``:
+    mlockall(MCL_CURRENT | MCL_FUTURE)."""
 
     period_s: float
     n_cycles: int
@@ -62,7 +65,7 @@ class RunOptions:
     overrun_consecutive: int = 5
     overrun_per_second: int = 20
     watchdog_timeout_s: float | None = None
-    spin_us: float = 300.0
+    spin_us: float | None = None
     fifo_priority: int | None = None
     cpu: int | None = None
     lock_memory: bool = False
@@ -74,6 +77,8 @@ class RunOptions:
         check_int(self.warmup_cycles, "warmup_cycles", "RunOptions", RealTimeError, minimum=0)
         check_int(self.overrun_consecutive, "overrun_consecutive", "RunOptions", RealTimeError, minimum=1)
         check_int(self.overrun_per_second, "overrun_per_second", "RunOptions", RealTimeError, minimum=1)
+        if self.spin_us is None:
+            object.__setattr__(self, "spin_us", max(SPIN_MIN_US, SPIN_PERIOD_FRACTION * self.period_s * 1e6))
         check_real(self.spin_us, "spin_us", "RunOptions", RealTimeError, minimum=0.0)
         if self.watchdog_timeout_s is not None:
             check_real(self.watchdog_timeout_s, "watchdog_timeout_s", "RunOptions", RealTimeError,
@@ -171,7 +176,7 @@ def apply_scheduling(options):
         parts.append("memory not locked")
     parts.append("timer slack 1 ns" if set_timer_slack_ns(1) else "default timer slack (1 ns refused)")
     parts.append(f"spin {options.spin_us:g} us, switch interval {loop_switch_interval_s(options) * 1e3:g} ms, "
-                 "log writer and watchdog woken in the loop's sleep, gc frozen and disabled in the loop")
+                 "watchdog woken in the loop's sleep, gc frozen and disabled in the loop")
     return ", ".join(parts)
 
 
@@ -284,7 +289,7 @@ class Loop:
         try:
             start = backend.open(clock)   # before the scheduling: a spawned emulator must not inherit it
             scheduling = "simulated time (fake clock): no scheduling applied" if clock.simulated else \
-                apply_scheduling(opts)
+                apply_scheduling(opts) + (", log writer in its own process" if log.process else "")
             sup.reset(start_ns=start, command_V=law.u0_V)
             self.heartbeat_ns = clock.now_ns()
             self.running = True

@@ -174,7 +174,6 @@ def execute(plan, backend="dry", log_dir=None, log_format="parquet", clock=None)
     setup = plan.setup
     if log_dir is None:
         log_dir = Path("maglab-runs") / f"{setup.scenario.name}-{backend}-{time.strftime('%Y%m%d-%H%M%S')}"
-    log = RunLog(log_dir, log_format)
     law = ControlLaw(runner=DifferenceEquationRunner(setup.difference_equation), reference_m=plan.reference_m,
                      u0_V=setup.operating_point.driver_input_V,
                      curve=(setup.curve.breakpoints_m, setup.curve.slopes_V_per_m, setup.curve.intercepts_V))
@@ -184,8 +183,9 @@ def execute(plan, backend="dry", log_dir=None, log_format="parquet", clock=None)
     if backend == "dry":   # simulated time by default; a MonotonicClock runs the in-process twin in real time
         io, clock = DryBackend(plan.twin), clock or FakeClock()
     else:
-        io = EmulatorBackend(plan.twin, plan.options.cpu)
+        io = EmulatorBackend(plan.twin, plan.options.cpu, plan.options.fifo_priority)
         clock = clock or MonotonicClock(int(plan.options.spin_us * 1e3))
+    log = RunLog(log_dir, log_format, process=not clock.simulated)   # real time: the writer off the loop's GIL
     loop = Loop(io, law, supervisor, clock, plan.options, log)
     try:
         with stop_on_signals(loop):
