@@ -17,16 +17,17 @@ removed afterwards.
 
 Baseline (printed first, same duration, 1 kHz): the simplest loop a user would write, as the issue describes
 it: absolute deadlines on time.monotonic_ns, time.sleep until 300 us before each, then a spin, normal
-scheduling, one UDP round trip per cycle to an echo process on 127.0.0.1; its lateness is measured the same way
+scheduling, one UDP round trip per cycle to an echo process on 127.0.0.1 (a bare interpreter); its lateness is measured the same way
 (wake-up minus deadline, after the same warm-up). What it lacks against maglab's loop is the work: the twin's
 RK4 in the other process, the supervisor, the controller, the log writer and the watchdog threads.
 """
 
 import argparse
 import json
-import multiprocessing
 import os
 import socket
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -41,25 +42,24 @@ TARGET_LATENESS_P99_S = 50e-6
 TARGET_MISSED_FRACTION = 0.001
 
 
-def _echo(queue):
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    queue.put(sock.getsockname()[1])
-    while True:
-        data, address = sock.recvfrom(2048)
-        if data == b"stop":
-            return
-        sock.sendto(data, address)
+ECHO = """
+import socket
+sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+sock.bind(("127.0.0.1", 0))
+print(sock.getsockname()[1], flush=True)
+while True:
+    data, address = sock.recvfrom(2048)
+    if data == b"stop":
+        break
+    sock.sendto(data, address)
+"""
 
 
 def plain_loop(duration_s, period_s=1e-3, spin_ns=300_000, warmup_cycles=100):
     """The baseline loop (module docstring): lateness p50/p99/p99.9/max (s) and the cycles woken more than a
     period late, after the warm-up."""
-    context = multiprocessing.get_context("spawn")
-    queue = context.Queue()
-    echo = context.Process(target=_echo, args=(queue,), daemon=True)
-    echo.start()
-    address = ("127.0.0.1", queue.get(timeout=60))
+    echo = subprocess.Popen([sys.executable, "-c", ECHO], stdout=subprocess.PIPE, text=True)
+    address = ("127.0.0.1", int(echo.stdout.readline()))
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.settimeout(1.0)
     period_ns = round(period_s * 1e9)
@@ -77,7 +77,7 @@ def plain_loop(duration_s, period_s=1e-3, spin_ns=300_000, warmup_cycles=100):
         sock.sendto(b"x" * 40, address)
         sock.recv(2048)
     sock.sendto(b"stop", address)
-    echo.join()
+    echo.wait(timeout=10)
     w = late[warmup_cycles:] * 1e-9
     return {"lateness_p50_s": float(np.percentile(w, 50)), "lateness_p99_s": float(np.percentile(w, 99)),
             "lateness_p999_s": float(np.percentile(w, 99.9)), "lateness_max_s": float(w.max()),

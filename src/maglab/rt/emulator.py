@@ -12,6 +12,7 @@ its command misses its interval. Until the first command the plant is frozen. A 
 """
 
 import bisect
+import gc
 import multiprocessing
 import os
 import select
@@ -70,6 +71,8 @@ def serve(config, host_address, report=None, port=0, stop=None, cpus=None, fifo_
             order += 1
             bisect.insort(pending, (due, order, packet))
 
+    gc.collect()
+    gc.freeze()   # the imports' objects leave the collector's scans: a full collection then takes microseconds
     try:
         while not endpoint.stopped and not (stop is not None and stop.is_set()):
             now = clock.now_ns()
