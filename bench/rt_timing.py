@@ -17,9 +17,9 @@ removed afterwards.
 
 Baseline (printed first, same duration, 1 kHz): the simplest loop a user would write, as the issue describes
 it: absolute deadlines on time.monotonic_ns, time.sleep until 300 us before each, then a spin, normal
-scheduling, one UDP round trip per cycle to an echo process on 127.0.0.1 (a bare interpreter); its lateness is measured the same way
-(wake-up minus deadline, after the same warm-up). What it lacks against maglab's loop is the work: the twin's
-RK4 in the other process, the supervisor, the controller, the log writer and the watchdog threads.
+scheduling, one UDP round trip per cycle to an echo process on 127.0.0.1 (a bare interpreter); its lateness is
+measured the same way (wake-up minus deadline, after the same warm-up). What it lacks against maglab's loop is the
+work: the twin's RK4 in the other process, the supervisor, the controller, the log writer, the watchdog thread.
 """
 
 import argparse

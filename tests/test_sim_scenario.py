@@ -158,3 +158,9 @@ def test_setup_errors_name_the_field(tables, fragment):
     with pytest.raises(ScenarioError) as info:
         simulate(scenario_from_dict(_with(**tables)))
     assert fragment in str(info.value)
+
+
+def test_replace_keeps_a_staircase_reference():
+    """Scenario.replace round-trips list-valued keys (the staircase's levels_m), e.g. for a run's duration."""
+    scenario = load_scenario("lift-off").replace(scenario={"duration_s": 1.0})
+    assert scenario.duration_s == 1.0 and scenario.reference["levels_m"] == (0.015, 0.010, 0.006)

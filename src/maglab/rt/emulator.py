@@ -108,7 +108,8 @@ def serve(config, host_address, report=None, port=0, stop=None, cpus=None, fifo_
     finally:
         sock.close()
         if report is not None:
-            report.put(("stats", {"emulator_scheduling": scheduling, "emulator_samples": endpoint.k, "emulator_late_periods": late_periods,
+            report.put(("stats", {"emulator_scheduling": scheduling, "emulator_samples": endpoint.k,
+                                  "emulator_late_periods": late_periods,
                                   "emulator_commands_received": endpoint.commands_received,
                                   "emulator_commands_late": endpoint.commands_late,
                                   "emulator_frames_rejected": endpoint.frames_rejected,

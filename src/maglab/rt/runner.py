@@ -6,16 +6,18 @@ Deadlines are ``start_ns + k * period_ns`` on the clock (integer ns); the loop s
 the loop then goes to the next deadline still ahead (no burst of catch-up cycles) and counts the skipped ones as
 missed; ``overrun_consecutive`` overruns in a row, or ``overrun_per_second`` within one second, trip the
 supervisor (fault ``overrun``). During the loop the garbage collector is frozen and disabled, and the other
-Python threads (log writer, watchdog) are kept out of the loop's critical window (the spin before a deadline and
-the cycle's work): they are woken right after a cycle's work, while the loop sleeps, and the interpreter's switch
-interval is set longer than that window (:func:`loop_switch_interval_s`), so a thread that wakes inside it waits
-for the loop's sleep instead of forcing a GIL hand-over (a hand-over costs the loop a wake-up, 0.1-1 ms on this
-VM). The loop thread's timer slack is 1 ns (precise sleeps).
+Python threads are kept out of the loop's critical window (the spin before a deadline and the cycle's work): a
+real-time run's log writer is another process (:class:`maglab.rt.log.RunLog`), a writer thread is kicked right
+after a cycle's work, the watchdog wakes inside the loop's sleep, and the interpreter's switch interval is longer
+than that window (:func:`loop_switch_interval_s`), so a thread that wakes inside it waits for the loop's sleep
+instead of forcing a GIL hand-over (which costs the loop a wake-up, 0.1-1 ms on this VM). The loop thread's timer
+slack is 1 ns (precise sleeps).
 The deadline watchdog (a thread on real clocks, a hook called on the dry twin's ticks on the fake clock) forces
 the safe state if no cycle completes for ``watchdog_timeout_s``; the thread sleeps until that timeout after the
-last completed cycle plus a quarter period (inside the loop's sleep), so a live loop wakes it once per timeout. A stop request (:meth:`Loop.request_stop`, from
-the SIGINT/SIGTERM handlers of :func:`stop_on_signals`) latches the safe state (event ``signal``) at the next
-cycle, which is logged like any other; then the loop ends and the log is flushed.
+last completed cycle plus a quarter period (inside the loop's sleep), so a live loop wakes it once per timeout.
+A stop request (:meth:`Loop.request_stop`, from the SIGINT/SIGTERM handlers of :func:`stop_on_signals`) latches
+the safe state (event ``signal``) at the next cycle, which is logged like any other; then the loop ends and the
+log is flushed.
 """
 
 import ctypes
