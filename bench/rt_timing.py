@@ -92,14 +92,15 @@ def summary(rate, scenario, duration_s, plan, result, load_before, load_after):
     """The Must-show figures of one run, as a dict."""
     timing = result["timing"]
     cycles = plan.options.n_cycles - timing["warmup_cycles"]
+    missed = timing["missed_cycles_after_warmup"]
     executed = max(1, timing["executed_cycles"])
     period = np.array([timing["period_p99_s"] or np.nan]) - plan.setup.period_s
     return {"rate": rate, "scenario": scenario, "duration_s": duration_s, "timing": timing,
             "lateness_p99_s": timing["jitter_p99_s"], "period_p99_minus_T_s": float(period[0]),
-            "missed_fraction_after_warmup": timing["missed_cycles"] / cycles,
+            "missed_after_warmup": missed, "missed_fraction_after_warmup": missed / cycles,
             "meets_lateness_target": timing["jitter_p99_s"] is not None and
             timing["jitter_p99_s"] <= TARGET_LATENESS_P99_S,
-            "meets_missed_target": timing["missed_cycles"] / cycles <= TARGET_MISSED_FRACTION,
+            "meets_missed_target": missed / cycles <= TARGET_MISSED_FRACTION,
             "voluntary_switches_per_cycle": timing["voluntary_switches"] / executed,
             "involuntary_switches_per_cycle": timing["involuntary_switches"] / executed,
             "load_average_before": load_before, "load_average_after": load_after,
@@ -115,11 +116,12 @@ def render(s):
         f"scheduling: {t['scheduling']}",
         f"lateness p99 {_us(s['lateness_p99_s'])} (target <= 50 us: "
         f"{'met' if s['meets_lateness_target'] else 'NOT met'}); missed cycles after warm-up "
-        f"{t['missed_cycles']} = {100 * s['missed_fraction_after_warmup']:.3f} % (target <= 0.1 %: "
+        f"{s['missed_after_warmup']} = {100 * s['missed_fraction_after_warmup']:.3f} % (target <= 0.1 %: "
         f"{'met' if s['meets_missed_target'] else 'NOT met'})",
         f"lateness p50 {_us(t['jitter_p50_s'])}, p99.9 {_us(t['jitter_p999_s'])}, max {_us(t['jitter_max_s'])}; "
         f"period p99 - T {_us(s['period_p99_minus_T_s'])}; execution p99 {_us(t['execution_p99_s'])}, max "
-        f"{_us(t['execution_max_s'])}; {t['overruns']} overruns; {s['cycles_held']} held cycles",
+        f"{_us(t['execution_max_s'])}; {t['overruns_after_warmup']} overruns after warm-up "
+        f"({t['overruns']} and {t['missed_cycles']} missed in all); {s['cycles_held']} held cycles",
         f"loop thread context switches per cycle: voluntary {s['voluntary_switches_per_cycle']:.3f}, "
         f"involuntary {s['involuntary_switches_per_cycle']:.3f}; load average before "
         f"{s['load_average_before']:.2f}, after {s['load_average_after']:.2f}",

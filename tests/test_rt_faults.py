@@ -98,6 +98,7 @@ def test_stall_under_the_watchdog_is_skipped_not_burst(tmp_path):
     The thesis' marginal 100 Hz loop does not survive the 30 ms of held command: the tracking check trips later."""
     _, result, rows = run(tmp_path, "default", "stall@0.3")
     assert result["timing"]["missed_cycles"] == 2 and result["timing"]["overruns"] == 1
+    assert result["timing"]["missed_cycles_after_warmup"] == 0       # cycle 30, inside the 100-cycle warm-up
     cycles = rows[:, COLUMN["cycle"]].astype(int)
     assert 31 not in cycles and 32 not in cycles and 33 in cycles
     after = rows[cycles == 33][0]

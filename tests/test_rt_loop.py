@@ -58,6 +58,7 @@ def test_overrun_skips_to_the_next_aligned_deadline(tmp_path):
     assert rows[k, COLUMN["lateness_s"]] == 0.0 and rows[k, COLUMN["sample_seq"]] == 103
     timing = timing_statistics(result)
     assert timing["overruns"] == 1 and timing["missed_cycles"] == 2
+    assert timing["overruns_after_warmup"] == 1 and timing["missed_cycles_after_warmup"] == 2   # cycle 100 >= 100
     assert timing["period_max_s"] == pytest.approx(0.003)   # the skipped deadlines show in the period
     assert timing["jitter_max_s"] == 0.0
 

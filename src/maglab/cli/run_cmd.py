@@ -2,6 +2,7 @@
 in a real-time loop against the twin (simulated time, or a real-time emulator process over UDP), with the safety
 supervisor. A run file (:mod:`maglab.rt.runfile`) gives every setting; the flags override it."""
 
+import os
 import sys
 
 from maglab.cli.common import add_json_flag, emit
@@ -14,6 +15,8 @@ from maglab.rt.session import BACKENDS, execute, plan_run
 from maglab.sim.scenario import bundled_scenario_names, load_scenario
 
 DEFAULT_WARMUP = 100
+# a real-time backend asks for these unless --normal, the run file or a flag says otherwise (refusals are stated)
+REALTIME_SCHEDULING = {"fifo_priority": 50, "cpu": max(os.sched_getaffinity(0)), "lock_memory": True}
 
 
 def _ms(value):
@@ -60,12 +63,15 @@ def _run(args):
                       ("lock_memory", True if args.mlock else None)):
         if flag is not None:
             loop_options[key] = flag
+    backend = _given(args.backend, spec and spec.backend, "dry")
+    if backend != "dry" and not (args.normal or (spec and spec.normal)):
+        loop_options = {**REALTIME_SCHEDULING, **loop_options}
     plan = plan_run(scenario, duration_s=_given(args.duration, spec and spec.duration_s),
                     faults=args.fault if args.fault else (spec.faults if spec else ()),
                     warmup_cycles=_given(args.warmup, spec and spec.warmup_cycles, DEFAULT_WARMUP),
                     soft_start=spec and spec.soft_start, limits=spec and spec.limits, controller=controller,
                     **loop_options)
-    result = execute(plan, _given(args.backend, spec and spec.backend, "dry"),
+    result = execute(plan, backend,
                      log_dir=_given(args.log_dir, spec and spec.log_dir),
                      log_format=_given(args.log_format, spec and spec.log_format, "parquet"))
     emit(args, result, _render)
@@ -115,6 +121,9 @@ def register(subparsers):
     parser.add_argument("--fifo", type=int, metavar="PRIO", help="request SCHED_FIFO at this priority")
     parser.add_argument("--cpu", type=int, metavar="N", help="pin the loop to CPU N")
     parser.add_argument("--mlock", action="store_true", help="lock the process's memory (mlockall)")
+    parser.add_argument("--normal", action="store_true",
+                        help="a real-time backend runs under SCHED_FIFO 50 on the last CPU with locked memory "
+                             "when permitted; --normal keeps SCHED_OTHER, no affinity, no mlockall")
     parser.add_argument("--watchdog-ms", type=float, metavar="MS",
                         help="deadline watchdog timeout (default max(5 periods, 10 ms))")
     add_json_flag(parser)

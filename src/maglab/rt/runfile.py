@@ -9,7 +9,7 @@ Tables and keys (every key optional except ``controller.scenario``; docs/real-ti
 - ``[run]`` ``backend``, ``duration_s`` or ``until_stopped = true``, ``period_s`` (replaces the scenario's),
   ``warmup_cycles``, ``log_dir``, ``log_format``, ``faults`` (a list of "KIND@TIME_S[:VALUE]").
 - ``[timing]`` ``spin_us``, ``fifo_priority``, ``cpu``, ``lock_memory``, ``watchdog_ms``,
-  ``overrun_consecutive``, ``overrun_per_second``.
+  ``overrun_consecutive``, ``overrun_per_second``, ``normal`` (no real-time scheduling by default).
 - ``[limits]`` the output and coil limits and ``[supervisor]`` the checks: :class:`SafetyLimits` fields.
 - ``[soft_start]`` ``lift_off_s``, ``landing_s``, ``settle_s``.
 
@@ -40,7 +40,7 @@ LIMIT_KEYS = ("gap_min_m", "gap_max_m", "command_min_V", "command_max_V", "safe_
               "continuous_current_A", "i2t_limit_A2s")
 SUPERVISOR_KEYS = tuple(f.name for f in fields(SafetyLimits) if f.name not in LIMIT_KEYS)
 TIMING_KEYS = {"spin_us": "real", "fifo_priority": "int", "cpu": "int", "lock_memory": "bool",
-               "watchdog_ms": "real", "overrun_consecutive": "int", "overrun_per_second": "int"}
+               "watchdog_ms": "real", "overrun_consecutive": "int", "overrun_per_second": "int", "normal": "bool"}
 RUN_KEYS = ("backend", "duration_s", "until_stopped", "period_s", "warmup_cycles", "log_dir", "log_format",
             "faults")
 TABLES = {"controller": ("scenario", "design", "discretized"), "run": RUN_KEYS, "timing": tuple(TIMING_KEYS),
@@ -62,6 +62,7 @@ class RunFile:
     log_format: str | None
     faults: tuple
     loop_options: dict        # RunOptions keywords
+    normal: bool              # timing.normal: no real-time scheduling by default (maglab run --normal)
     limits: dict              # SafetyLimits fields
     soft_start: SoftStart | None
 
@@ -183,6 +184,8 @@ def load_run_file(path):
         if "log_format" in run else None
     options = {}
     for key, kind in TIMING_KEYS.items():
+        if key == "normal":
+            continue
         if key in timing:
             value = reader.check(f"timing.{key}", timing[key], kind, minimum=0 if kind != "bool" else None)
             options["watchdog_timeout_s" if key == "watchdog_ms" else key] = \
@@ -207,5 +210,6 @@ def load_run_file(path):
                    warmup_cycles=reader.check("run.warmup_cycles", run["warmup_cycles"], "int", minimum=0)
                    if "warmup_cycles" in run else None,
                    log_dir=path.parent / reader.check("run.log_dir", run["log_dir"], "str") if "log_dir" in run
-                   else None, log_format=log_format, faults=faults, loop_options=options, limits=limits,
+                   else None, log_format=log_format, faults=faults, loop_options=options,
+                   normal=reader.check("timing.normal", timing.get("normal", False), "bool"), limits=limits,
                    soft_start=soft_start)

@@ -121,6 +121,8 @@ class LoopResult:
     safe_state: bool
     faults: list = field(default_factory=list)
     stopped_by: str | None = None
+    overruns_after_warmup: int = 0
+    missed_after_warmup: int = 0
     voluntary_switches: int = 0     # the loop thread's context switches during the loop: it blocked (sleep, GIL)
     involuntary_switches: int = 0   # ... it was preempted (other processes' load)
 
@@ -278,6 +280,7 @@ class Loop:
             backend.tick_hook = self.watchdog.check
         law.measured_gap_m(float(law.curve[2][0]))  # load the compiled calibration before the first deadline
         executed = overruns = missed = consecutive = held = 0
+        missed_warm = overruns_warm = 0   # ... counted only once the warm-up cycles have executed
         k = 0
         switch = sys.getswitchinterval()
         saved = saved_scheduling()
@@ -292,6 +295,9 @@ class Loop:
             start = backend.open(clock)   # before the scheduling: a spawned emulator must not inherit it
             scheduling = "simulated time (fake clock): no scheduling applied" if clock.simulated else \
                 apply_scheduling(opts) + (", log writer in its own process" if log.process else "")
+            now = clock.now_ns()
+            if now > start - period_ns // 2:   # the scheduling took its time (mlockall: 0.3 s): the next aligned one
+                start += ((now - start) // period_ns + 1) * period_ns
             sup.reset(start_ns=start, command_V=law.u0_V)
             self.heartbeat_ns = clock.now_ns()
             self.running = True
@@ -306,6 +312,8 @@ class Loop:
                 if late_slots > 0:          # woke after the following deadline(s): run the latest, count the rest
                     k += late_slots
                     missed += late_slots
+                    if executed >= opts.warmup_cycles:
+                        missed_warm += late_slots
                     if k >= n:
                         break
                     deadline += late_slots * period_ns
@@ -371,9 +379,13 @@ class Loop:
                 next_deadline = deadline + period_ns
                 if done > next_deadline:    # overrun: skip to the next deadline still ahead, no burst
                     overruns += 1
+                    if executed > opts.warmup_cycles:
+                        overruns_warm += 1
                     consecutive += 1
                     skipped = (done - next_deadline) // period_ns + 1
                     missed += skipped
+                    if executed > opts.warmup_cycles:
+                        missed_warm += skipped
                     k += 1 + skipped
                     overrun_times[overruns % opts.overrun_per_second] = done
                     within = done - overrun_times[(overruns + 1) % opts.overrun_per_second] <= 1_000_000_000
@@ -399,6 +411,7 @@ class Loop:
         warm = min(opts.warmup_cycles, max(0, executed - 2))
         return LoopResult(period_s=opts.period_s, deadline_ns=deadline_arr[:executed], wake_ns=wake_arr[:executed],
                           done_ns=done_arr[:executed], executed=executed, overruns=overruns, missed_cycles=missed,
+                          overruns_after_warmup=overruns_warm, missed_after_warmup=missed_warm,
                           warmup_cycles=warm, scheduling=scheduling, cycles_held=held, safe_state=sup.latched,
                           faults=list(sup.events), stopped_by=self.stop_reason,
                           voluntary_switches=used.ru_nvcsw - usage.ru_nvcsw,
@@ -426,7 +439,8 @@ def stop_on_signals(loop, signums=(signal.SIGINT, signal.SIGTERM)):
 
 def timing_statistics(result):
     """The ``timing`` object of a run (s): period mean/std/p50/p99/p99.9/max, lateness ('jitter') p50/p99/p99.9/
-    max, execution p99/max, overruns and missed cycles, after the first ``warmup_cycles`` executed cycles."""
+    max, execution p99/max after the first ``warmup_cycles`` executed cycles; overruns and missed cycles over the
+    whole run and after the warm-up."""
     w = result.warmup_cycles
     wake = result.wake_ns[w:].astype(float) * 1e-9
     late = (result.wake_ns[w:] - result.deadline_ns[w:]).astype(float) * 1e-9
@@ -445,6 +459,7 @@ def timing_statistics(result):
         "jitter_max_s": float(np.max(late)) if late.size else None,
         "execution_p99_s": pct(execution, 99), "execution_max_s": float(np.max(execution)) if late.size else None,
         "overruns": result.overruns, "missed_cycles": result.missed_cycles, "executed_cycles": result.executed,
+        "overruns_after_warmup": result.overruns_after_warmup, "missed_cycles_after_warmup": result.missed_after_warmup,
         "warmup_cycles": w, "scheduling": result.scheduling,
         "voluntary_switches": result.voluntary_switches, "involuntary_switches": result.involuntary_switches,
     }
