@@ -1,12 +1,12 @@
 """Timing of the real-time loop against the emulator (issue 12): 60 s at 1 kHz (scenario default-1khz) and at the
 rig's 100 Hz (scenario default), the emulator running as another process on the same machine, UDP on 127.0.0.1.
 
-    python bench/rt_timing.py [--duration 60] [--fifo PRIO] [--cpu N] [--normal] [--mlock] [--spin-us US]
+    python bench/rt_timing.py [--duration 60] [--fifo PRIO] [--cpu N] [--normal] [--no-mlock] [--spin-us US]
                               [--only 1khz|100hz] [--no-baseline]
 
-Scheduling: by default the loop asks for SCHED_FIFO 50 on the last CPU and the emulator for SCHED_FIFO 49 on the
-others (what the output's "scheduling" line says was granted); ``--normal`` runs both under SCHED_OTHER without
-affinity.
+Scheduling: as ``maglab run`` with a real-time backend, by default the loop asks for SCHED_FIFO 50 on the last CPU
+and mlockall, the emulator for SCHED_FIFO 49 on the others (the output's "scheduling" line says what was
+granted); ``--normal`` runs both under SCHED_OTHER without affinity or mlockall.
 
 Prints, per rate, the Must-show figures against their targets (lateness p99 <= 50 us, missed cycles <= 0.1 %
 after the 100-cycle warm-up), then p99.9, max, execution time, overruns, the scheduling that was in force, the
@@ -137,11 +137,12 @@ def main():
     parser.add_argument("--cpu", type=int, default=max(os.sched_getaffinity(0)),
                         help="pin the loop to CPU N, the emulator to the others (default: the last CPU)")
     parser.add_argument("--normal", action="store_true", help="SCHED_OTHER, no affinity")
-    parser.add_argument("--mlock", action="store_true")
+    parser.add_argument("--no-mlock", action="store_true", help="do not lock the memory")
     parser.add_argument("--spin-us", type=float, default=None, help="default: max(300 us, a tenth of the period)")
     parser.add_argument("--only", choices=sorted(RATES))
     parser.add_argument("--no-baseline", action="store_true", help="skip the plain-loop baseline")
     args = parser.parse_args()
+    lock_memory = not (args.normal or args.no_mlock)
     if args.normal:
         args.fifo = args.cpu = None
     results = []
@@ -158,7 +159,7 @@ def main():
         if args.only and rate != args.only:
             continue
         plan = plan_run(load_scenario(scenario), duration_s=args.duration, fifo_priority=args.fifo, cpu=args.cpu,
-                        lock_memory=args.mlock, spin_us=args.spin_us)
+                        lock_memory=lock_memory, spin_us=args.spin_us)
         load_before = os.getloadavg()[0]
         with tempfile.TemporaryDirectory() as folder:
             result = execute(plan, "emulator", log_dir=Path(folder) / "log")
