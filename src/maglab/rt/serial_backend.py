@@ -109,13 +109,17 @@ class McuInbox:
 
 class McuControllerEcho:
     """In mode ``controller``, the loop's controller: it returns the MCU's own output (the command in force at the
-    sample just read, minus u0), so the loop's checks, clamp and log see what the MCU applied."""
+    sample just read, minus u0), so the loop's checks, clamp and log see what the MCU applied. Before the MCU runs
+    its controller (its first samples, idle: it writes nothing) the output is 0, the twin's u0 in force."""
 
     def __init__(self, inbox, u0_V):
         self.inbox, self.u0_V = inbox, u0_V
 
     def step(self, error_m):
-        return self.inbox.reading.command_V - self.u0_V
+        reading = self.inbox.reading
+        if not reading.status & P.STATUS_RUNNING:
+            return 0.0
+        return reading.command_V - self.u0_V
 
 
 class SerialBackend:
