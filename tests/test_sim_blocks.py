@@ -144,9 +144,8 @@ def test_kernel_rhs_matches_the_plant_derivatives(z, v, i, u):
 def _rest_on_support(current_A):
     x = np.array([RIG.z_max_m, 0.0, current_A, 0.0, 0.0])
     u = (current_A * RIG.coil_resistance_ohm - RIG.driver.offset_V) / RIG.driver.gain_V_per_V  # holds it
-    work = np.zeros((5, 5))
     for _ in range(100):
-        K.rk4_interval(0.0, x, u, 0.0, RIG.mass_kg, 1e-4, 1, PARAMS, *ARGS, work)
+        K.rk4_interval(0.0, x, u, 0.0, RIG.mass_kg, 1e-4, 1, PARAMS, *ARGS)
     return x
 
 
@@ -160,10 +159,9 @@ def test_ball_stays_on_the_support_until_the_magnet_lifts_it():
 
 def test_ball_stops_at_the_magnet_face():
     x = np.array([0.0005, -0.5, 2.0, 0.0, 0.0])
-    work = np.zeros((5, 5))
     contact = 0
     for _ in range(50):
-        contact = K.rk4_interval(0.0, x, 0.9, 0.0, RIG.mass_kg, 1e-4, 1, PARAMS, *ARGS, work) or contact
+        contact = K.rk4_interval(0.0, x, 0.9, 0.0, RIG.mass_kg, 1e-4, 1, PARAMS, *ARGS) or contact
     assert x[0] == 0.0 and x[1] == 0.0 and contact == -1
 
 

@@ -32,13 +32,13 @@ Q_G, Q_R, Q_ZMAX, Q_DGAIN, Q_DOFF, Q_DMIN, Q_DMAX, Q_CURRENT_MODE, Q_LAG, Q_LAG_
 Q_M0, Q_M1, Q_M2, Q_M3, Q_M4 = range(13, 18)
 N_PLANT = 18
 
-_reluctance_force = njit(cache=True)(laws.reluctance_force_N)
-_reluctance_inductance = njit(cache=True)(laws.reluctance_inductance_H)
-_reluctance_dinductance = njit(cache=True)(laws.reluctance_dinductance_dz)
-_inverse_square_force = njit(cache=True)(laws.inverse_square_force_N)
-_exponential_force = njit(cache=True)(laws.exponential_force_N)
-_exponential_inductance = njit(cache=True)(laws.exponential_inductance_H)
-_polynomial_force = njit(cache=True)(laws.polynomial_force_N)
+_reluctance_force = njit(cache=True, error_model="numpy")(laws.reluctance_force_N)
+_reluctance_inductance = njit(cache=True, error_model="numpy")(laws.reluctance_inductance_H)
+_reluctance_dinductance = njit(cache=True, error_model="numpy")(laws.reluctance_dinductance_dz)
+_inverse_square_force = njit(cache=True, error_model="numpy")(laws.inverse_square_force_N)
+_exponential_force = njit(cache=True, error_model="numpy")(laws.exponential_force_N)
+_exponential_inductance = njit(cache=True, error_model="numpy")(laws.exponential_inductance_H)
+_polynomial_force = njit(cache=True, error_model="numpy")(laws.polynomial_force_N)
 
 
 def _law_values(law):
@@ -78,7 +78,7 @@ def plant_parameters(rig):
     return q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def magnet_force_N(i, z, q):
     """Upward magnetic force F(i, z) (N) of the law in ``q``."""
     law = int(q[Q_LAW])
@@ -92,7 +92,7 @@ def magnet_force_N(i, z, q):
     return _polynomial_force(i, z, q[Q_M1], q[Q_M2], q[Q_M3], q[Q_M4])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def coil_inductance_H(z, q):
     """Coil inductance L(z) (H)."""
     law = int(q[Q_LAW])
@@ -103,7 +103,7 @@ def coil_inductance_H(z, q):
     return q[Q_M0]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def coil_dinductance_dz(z, q):
     """dL/dz (H/m): only the reluctance and exponential laws' coils depend on the gap."""
     law = int(q[Q_LAW])
@@ -114,7 +114,7 @@ def coil_dinductance_dz(z, q):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def current_loop_rate_per_s(z, q):
     """1/tau (1/s) of the current driver's loop at gap ``z`` (m): 2 pi f_d, or (P2/P1) exp(z/P2)."""
     if int(q[Q_LAG]) == 1:
@@ -122,13 +122,13 @@ def current_loop_rate_per_s(z, q):
     return q[Q_LAG_B] / q[Q_LAG_A] * math.exp(z / q[Q_LAG_B])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def is_static_current(q):
     """True for a current driver without lag (the coil current is the command)."""
     return q[Q_CURRENT_MODE] > 0.0 and int(q[Q_LAG]) == 0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def driver_command(u_V, extra, q):
     """Driver output (V, or A for a current driver) for input ``u_V`` (V) plus ``extra`` in output units (e.g. a
     supply ripple), within the output limits. Returns (output, saturated)."""
@@ -137,17 +137,17 @@ def driver_command(u_V, extra, q):
     return out, raw != out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def held_at_stop(z, v, a, z_max_m):
     """The one stop rule: True when the ball rests on a stop and the net force presses it there."""
     return (z <= 0.0 and v <= 0.0 and a <= 0.0) or (z >= z_max_m and v >= 0.0 and a >= 0.0)
 
 
-@njit(cache=True)
-def plant_derivatives(x, out, force_N, mass_kg, q, constrained, dx):
-    """dx/dt of ``x = (z, v, i)`` into ``dx[0:3]`` for driver output ``out`` (V or A), an external downward force
-    ``force_N`` (N) on the moving mass ``mass_kg`` (kg); with ``constrained`` the stops hold the ball."""
-    z, v, i = x[0], x[1], x[2]
+@njit(cache=True, error_model="numpy")
+def plant_rates(z, v, i, out, force_N, mass_kg, q, constrained):
+    """(dz/dt, dv/dt, di/dt) at gap ``z`` (m), velocity ``v`` (m/s), current ``i`` (A) for driver output ``out``
+    (V or A), an external downward force ``force_N`` (N) on the moving mass ``mass_kg`` (kg); with ``constrained``
+    the stops hold the ball."""
     if q[Q_CURRENT_MODE] > 0.0:
         if int(q[Q_LAG]) == 0:
             current, di = out, 0.0
@@ -159,9 +159,11 @@ def plant_derivatives(x, out, force_N, mass_kg, q, constrained, dx):
         di = (out - q[Q_R] * i - emf) / coil_inductance_H(z, q)
     a = q[Q_G] + (force_N - magnet_force_N(current, z, q)) / mass_kg
     if constrained and held_at_stop(z, v, a, q[Q_ZMAX]):
-        dx[0] = 0.0
-        dx[1] = 0.0
-    else:
-        dx[0] = v
-        dx[1] = a
-    dx[2] = di
+        return 0.0, 0.0, di
+    return v, a, di
+
+
+@njit(cache=True, error_model="numpy")
+def plant_derivatives(x, out, force_N, mass_kg, q, constrained, dx):
+    """dx/dt of ``x = (z, v, i)`` into ``dx[0:3]`` (:func:`plant_rates`)."""
+    dx[0], dx[1], dx[2] = plant_rates(x[0], x[1], x[2], out, force_N, mass_kg, q, constrained)

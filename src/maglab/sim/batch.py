@@ -149,14 +149,13 @@ def run_batch(setup, overrides, unit_noise=None, parallel=True):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _run_one(x, reference_m, force_N, mass_kg, mass_delta_kg, noise, p, dig, bp, slopes, intercepts, true_slopes,
              true_intercepts, b, a, low, high, period_s, n_sub, tol_m, delay_samples, z_out, drive_out, contact_out):
     """One run in the order of :func:`maglab.sim.kernel.run_loop`, keeping gap, driver output and contact."""
     n = reference_m.size
     cstate = np.zeros((b.shape[0], 2))
     delay_buf = np.zeros(delay_samples + 1)
-    work = np.zeros((5, x.size))
     coarse = np.zeros(x.size)
     fine = np.zeros(x.size)
     rec = np.zeros(K.N_RECORD)
@@ -173,11 +172,11 @@ def _run_one(x, reference_m, force_N, mass_kg, mass_delta_kg, noise, p, dig, bp,
         drive_out[k] = out
         at_stop = -1 if x[0] <= 0.0 else (1 if x[0] >= p[K.P_ZMAX] else 0)
         touched, _, _ = K.controlled_interval(t, x, u_held, force_N[k], mass_kg[k] + mass_delta_kg, period_s, n_sub,
-                                              tol_m, p, bp, true_slopes, true_intercepts, work, coarse, fine)
+                                              tol_m, p, bp, true_slopes, true_intercepts, coarse, fine)
         contact_out[k] = touched if touched != 0 else at_stop
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _run_metrics(z, drive, contact, reference_end_m, period_s, step_time_s, step_m, step_valid, n_final, voltage,
                  row):
     """The metrics of one run into ``row`` (definitions of :mod:`maglab.sim.metrics`, 2 % band)."""
@@ -249,8 +248,8 @@ def _batch(x0, reference_m, force_N, mass_kg, nominal_mass_kg, unit_noise, param
                      voltage, out[r])
 
 
-_batch_parallel = njit(cache=True, parallel=True)(_batch)
-_batch_serial = njit(cache=True)(_batch)
+_batch_parallel = njit(cache=True, parallel=True, error_model="numpy")(_batch)
+_batch_serial = njit(cache=True, error_model="numpy")(_batch)
 
 
 def metrics_table(metrics, first_run=0, parameters=None):

@@ -12,6 +12,10 @@ The plant's physics (force laws, driver and current loop, the stop rule) is not 
 parameter vector starts with the plant's (``maglab.plant.physics.Q_*``, length ``N_PLANT``), followed by the
 scenario's entries below. With a static current driver the current state ``x[2]`` is set to the command at each
 sample (the force uses the command itself between samples).
+
+Speed without changing a result: the RK4 stages carry the state in scalars (:func:`rates`), the ripple's sine is
+skipped when its amplitude is 0, and the compiled functions use NumPy's error model (no zero-divisor check before
+each division: IEEE results, inputs are validated before a run); no fastmath, so every operation rounds as written.
 """
 
 import numpy as np
@@ -36,87 +40,108 @@ N_RECORD = 22
 MAX_SUBSTEPS = 1 << 16  # step doubling stops here
 
 
-@njit(cache=True, inline="always")
-def driver_output(x, u_held, t, p):
-    """Driver output at time ``t``: coil voltage (V) or commanded current (A), with ripple and limits.
-    Returns (output, saturated)."""
-    u_in = x[3] if p[P_DRV_WB] > 0.0 else u_held
-    ripple = p[P_RIPPLE_A] * np.sin(p[P_RIPPLE_W] * t + p[P_RIPPLE_PHI])
+@njit(cache=True, error_model="numpy", inline="always")
+def driver_output_of(u_filtered, u_held, t, p):
+    """Driver output at time ``t`` for the filtered input ``u_filtered`` (used with a driver bandwidth) or the
+    held input ``u_held``: coil voltage (V) or commanded current (A), with ripple and limits. Returns (output,
+    saturated)."""
+    u_in = u_filtered if p[P_DRV_WB] > 0.0 else u_held
+    ripple = p[P_RIPPLE_A] * np.sin(p[P_RIPPLE_W] * t + p[P_RIPPLE_PHI]) if p[P_RIPPLE_A] != 0.0 else 0.0
     return ph.driver_command(u_in, ripple, p)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
+def driver_output(x, u_held, t, p):
+    """:func:`driver_output_of` for the state ``x``."""
+    return driver_output_of(x[3], u_held, t, p)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rates(t, z, v, i, u_f, y_s, u_held, force_N, mass_kg, p, bp, slopes, intercepts):
+    """The state derivative at ``(z, v, i, u_f, y_s)`` as a 5-tuple; ``force_N`` is an external force along +z
+    (down), ``mass_kg`` the moving mass. The plant's three rates come from
+    :func:`maglab.plant.physics.plant_rates` with the stops."""
+    out, _ = driver_output_of(u_f, u_held, t, p)
+    dz, dv, di = ph.plant_rates(z, v, i, out, force_N, mass_kg, p, True)
+    du = p[P_DRV_WB] * (u_held - u_f) if p[P_DRV_WB] > 0.0 else 0.0
+    dy = p[P_SENS_WB] * (curve_output(z, bp, slopes, intercepts) - y_s) if p[P_SENS_WB] > 0.0 else 0.0
+    return dz, dv, di, du, dy
+
+
+@njit(cache=True, error_model="numpy")
 def rhs(t, x, u_held, force_N, mass_kg, p, bp, slopes, intercepts, dx):
-    """State derivative into ``dx``; ``force_N`` is an external force along +z (down), ``mass_kg`` the moving mass.
-    The plant's three states come from :func:`maglab.plant.physics.plant_derivatives` with the stops."""
-    out, _ = driver_output(x, u_held, t, p)
-    ph.plant_derivatives(x, out, force_N, mass_kg, p, True, dx)
-    dx[3] = p[P_DRV_WB] * (u_held - x[3]) if p[P_DRV_WB] > 0.0 else 0.0
-    dx[4] = p[P_SENS_WB] * (curve_output(x[0], bp, slopes, intercepts) - x[4]) if p[P_SENS_WB] > 0.0 else 0.0
+    """State derivative into ``dx`` (:func:`rates` of the state array ``x``)."""
+    dx[0], dx[1], dx[2], dx[3], dx[4] = rates(t, x[0], x[1], x[2], x[3], x[4], u_held, force_N, mass_kg, p, bp,
+                                              slopes, intercepts)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
+def stopped(z, v, z_max_m):
+    """The stop rule on ``(z, v)``: the gap clamped to [0, z_max], the velocity into the stop zeroed (inelastic).
+    Returns (z, v, contact) with contact -1 at the magnet face, +1 on the support, 0 in flight."""
+    if z <= 0.0:
+        return 0.0, (0.0 if v < 0.0 else v), -1
+    if z >= z_max_m:
+        return z_max_m, (0.0 if v > 0.0 else v), 1
+    return z, v, 0
+
+
+@njit(cache=True, error_model="numpy")
 def apply_stops(x, z_max_m):
-    """Clamp the gap to [0, z_max] and stop the ball at the stop it hits (inelastic).
-    Returns -1 at the magnet face, +1 on the support, 0 in flight."""
-    if x[0] <= 0.0:
-        x[0] = 0.0
-        if x[1] < 0.0:
-            x[1] = 0.0
-        return -1
-    if x[0] >= z_max_m:
-        x[0] = z_max_m
-        if x[1] > 0.0:
-            x[1] = 0.0
-        return 1
-    return 0
-
-
-@njit(cache=True)
-def rk4_interval(t0, x, u_held, force_N, mass_kg, h, n_sub, p, bp, slopes, intercepts, work):
-    """Advance ``x`` in place by ``n_sub`` RK4 steps of ``h`` seconds from ``t0``; returns the last stop touched
-    (-1 magnet, +1 support, 0 none)."""
-    k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
-    n = x.size
-    contact = 0
-    t = t0
-    for _ in range(n_sub):
-        rhs(t, x, u_held, force_N, mass_kg, p, bp, slopes, intercepts, k1)
-        for j in range(n):
-            xt[j] = x[j] + 0.5 * h * k1[j]
-        rhs(t + 0.5 * h, xt, u_held, force_N, mass_kg, p, bp, slopes, intercepts, k2)
-        for j in range(n):
-            xt[j] = x[j] + 0.5 * h * k2[j]
-        rhs(t + 0.5 * h, xt, u_held, force_N, mass_kg, p, bp, slopes, intercepts, k3)
-        for j in range(n):
-            xt[j] = x[j] + h * k3[j]
-        rhs(t + h, xt, u_held, force_N, mass_kg, p, bp, slopes, intercepts, k4)
-        for j in range(n):
-            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-        touched = apply_stops(x, p[P_ZMAX])
-        if touched != 0:
-            contact = touched
-        t += h
+    """:func:`stopped` on the state array ``x`` in place. Returns -1 at the magnet face, +1 on the support, 0 in
+    flight."""
+    x[0], x[1], contact = stopped(x[0], x[1], z_max_m)
     return contact
 
 
-@njit(cache=True)
-def controlled_interval(t0, x, u_held, force_N, mass_kg, period_s, n_sub, tol_m, p, bp, slopes, intercepts, work,
+@njit(cache=True, error_model="numpy")
+def rk4_interval(t0, x, u_held, force_N, mass_kg, h, n_sub, p, bp, slopes, intercepts):
+    """Advance ``x`` in place by ``n_sub`` RK4 steps of ``h`` seconds from ``t0`` (the stops applied after each
+    step); returns the last stop touched (-1 magnet, +1 support, 0 none). The state is carried in scalars."""
+    z, v, i, u, y = x[0], x[1], x[2], x[3], x[4]
+    z_max_m = p[P_ZMAX]
+    contact = 0
+    t = t0
+    for _ in range(n_sub):
+        a0, a1, a2, a3, a4 = rates(t, z, v, i, u, y, u_held, force_N, mass_kg, p, bp, slopes, intercepts)
+        b0, b1, b2, b3, b4 = rates(t + 0.5 * h, z + 0.5 * h * a0, v + 0.5 * h * a1, i + 0.5 * h * a2,
+                                   u + 0.5 * h * a3, y + 0.5 * h * a4, u_held, force_N, mass_kg, p, bp, slopes,
+                                   intercepts)
+        c0, c1, c2, c3, c4 = rates(t + 0.5 * h, z + 0.5 * h * b0, v + 0.5 * h * b1, i + 0.5 * h * b2,
+                                   u + 0.5 * h * b3, y + 0.5 * h * b4, u_held, force_N, mass_kg, p, bp, slopes,
+                                   intercepts)
+        d0, d1, d2, d3, d4 = rates(t + h, z + h * c0, v + h * c1, i + h * c2, u + h * c3, y + h * c4, u_held,
+                                   force_N, mass_kg, p, bp, slopes, intercepts)
+        z += h / 6.0 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+        v += h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        i += h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        u += h / 6.0 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+        y += h / 6.0 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+        z, v, touched = stopped(z, v, z_max_m)
+        if touched != 0:
+            contact = touched
+        t += h
+    x[0], x[1], x[2], x[3], x[4] = z, v, i, u, y
+    return contact
+
+
+@njit(cache=True, error_model="numpy")
+def controlled_interval(t0, x, u_held, force_N, mass_kg, period_s, n_sub, tol_m, p, bp, slopes, intercepts,
                         coarse, fine):
     """Advance ``x`` in place over one sample period. ``tol_m <= 0``: ``n_sub`` fixed RK4 substeps. Otherwise
     step doubling: n and 2n substeps from the same state, doubling n until the two gaps agree within ``tol_m``;
-    the 2n solution is kept. Returns (stop touched, substeps used, gap error estimate of the kept solution (m),
-    Richardson |z_2n - z_n| / 15; -1 when not estimated)."""
+    the 2n solution is kept (``coarse``, ``fine``: scratch state arrays). Returns (stop touched, substeps used,
+    gap error estimate of the kept solution (m), Richardson |z_2n - z_n| / 15; -1 when not estimated)."""
     if tol_m <= 0.0:
-        return rk4_interval(t0, x, u_held, force_N, mass_kg, period_s / n_sub, n_sub, p, bp, slopes, intercepts,
-                            work), n_sub, -1.0
+        return rk4_interval(t0, x, u_held, force_N, mass_kg, period_s / n_sub, n_sub, p, bp, slopes,
+                            intercepts), n_sub, -1.0
     n = n_sub
     while True:
         coarse[:] = x
         fine[:] = x
-        rk4_interval(t0, coarse, u_held, force_N, mass_kg, period_s / n, n, p, bp, slopes, intercepts, work)
+        rk4_interval(t0, coarse, u_held, force_N, mass_kg, period_s / n, n, p, bp, slopes, intercepts)
         contact = rk4_interval(t0, fine, u_held, force_N, mass_kg, period_s / (2 * n), 2 * n, p, bp, slopes,
-                               intercepts, work)
+                               intercepts)
         difference = abs(fine[0] - coarse[0])
         if (difference <= tol_m and np.all(np.isfinite(fine))) or 2 * n >= MAX_SUBSTEPS:
             x[:] = fine
@@ -124,7 +149,7 @@ def controlled_interval(t0, x, u_held, force_N, mass_kg, period_s, n_sub, tol_m,
         n *= 2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sections_step(e, b, a, low, high, state, anti_windup):
     """One sample of a cascade of DF-II-transposed sections with a limiter on each output.
 
@@ -145,7 +170,7 @@ def sections_step(e, b, a, low, high, state, anti_windup):
     return x, limited
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def digital_step(k, x, reference_m, noise, dig, bp, slopes, intercepts, b, a, low, high, cstate, delay_buf, rec):
     """Sample ``k``: measure (noise, ADC, delay, inverse calibration), control, DAC. Returns the held driver
     input (V) and fills the measurement and control columns of ``rec``.
@@ -185,7 +210,7 @@ def digital_step(k, x, reference_m, noise, dig, bp, slopes, intercepts, b, a, lo
     return u_held
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_loop(x, reference_m, force_N, mass_kg, noise, p, dig, bp, slopes, intercepts, b, a, low, high,
              period_s, n_sub, tol_m, delay_samples, record):
     """The whole sampled-data simulation: for each sample k, record the state, run :func:`digital_step`, hold its
@@ -195,7 +220,6 @@ def run_loop(x, reference_m, force_N, mass_kg, noise, p, dig, bp, slopes, interc
     n = reference_m.size
     cstate = np.zeros((b.shape[0], 2))
     delay_buf = np.zeros(delay_samples + 1)
-    work = np.zeros((5, x.size))
     coarse = np.zeros(x.size)
     fine = np.zeros(x.size)
     for k in range(n):
@@ -221,7 +245,7 @@ def run_loop(x, reference_m, force_N, mass_kg, noise, p, dig, bp, slopes, interc
         rec[R_SAT_DRIVER] = 1.0 if saturated else 0.0
         at_stop = -1 if x[0] <= 0.0 else (1 if x[0] >= p[P_ZMAX] else 0)
         touched, used, estimate = controlled_interval(t, x, u_held, force_N[k], mass_kg[k], period_s, n_sub, tol_m,
-                                                      p, bp, slopes, intercepts, work, coarse, fine)
+                                                      p, bp, slopes, intercepts, coarse, fine)
         rec[R_CONTACT] = touched if touched != 0 else at_stop
         rec[R_SUBSTEPS] = used
         rec[R_ERR_EST] = estimate

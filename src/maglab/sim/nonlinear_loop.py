@@ -72,7 +72,7 @@ def run_controller(setup, controller):
     record = np.zeros((n, K.N_RECORD))
     x = setup.x0.copy()
     sensor = _Sensor(setup)
-    work, coarse, fine = np.zeros((5, x.size)), np.zeros(x.size), np.zeros(x.size)
+    coarse, fine = np.zeros(x.size), np.zeros(x.size)
     u0 = dig[K.D_U0]
     for k in range(n):
         t = k * T
@@ -97,7 +97,7 @@ def run_controller(setup, controller):
         at_stop = -1 if x[0] <= 0.0 else (1 if x[0] >= p[K.P_ZMAX] else 0)
         touched, used, estimate = K.controlled_interval(
             t, x, u_held, setup.force_N[k], setup.mass_kg[k], T, setup.n_substeps, setup.tolerance_m, p,
-            c.breakpoints_m, c.slopes_V_per_m, c.intercepts_V, work, coarse, fine)
+            c.breakpoints_m, c.slopes_V_per_m, c.intercepts_V, coarse, fine)
         rec[K.R_CONTACT] = touched if touched != 0 else at_stop
         rec[K.R_SUBSTEPS], rec[K.R_ERR_EST] = used, estimate
     return record

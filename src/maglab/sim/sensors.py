@@ -31,7 +31,7 @@ class CurveArrays:
         return cls(np.zeros(0), np.ones(1), np.zeros(1))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def curve_output(z_m, breakpoints_m, slopes, intercepts):
     """Sensor output at gap ``z_m`` on a piecewise-linear curve (zone k between breakpoints k-1 and k)."""
     k = 0
@@ -40,7 +40,7 @@ def curve_output(z_m, breakpoints_m, slopes, intercepts):
     return slopes[k] * z_m + intercepts[k]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def curve_gap_m(y, breakpoints_m, slopes, intercepts):
     """Inverse calibration: the gap (m) whose output is ``y``; the end zones extrapolate linearly."""
     increasing = slopes[0] > 0.0
@@ -53,7 +53,7 @@ def curve_gap_m(y, breakpoints_m, slopes, intercepts):
     return (y - intercepts[k]) / slopes[k]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quantize(x, low, high, bits):
     """Clip ``x`` to [low, high] and round it to the nearest of 2**bits levels spanning the range
     (bits = 0: clip only). Returns (value, clipped) where clipped is True if x was outside the range."""
@@ -65,7 +65,7 @@ def quantize(x, low, high, bits):
     return x, clipped
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def coaxial_centre_m(distance_m, x1_m, x2_m):
     """Thesis eq. 2.31: centre height z_c = (d + x1 - x2)/2 of a ball between two coaxial lasers ``distance_m``
     apart, the upper one reading ``x1_m`` down to the ball's top, the lower one ``x2_m`` up to its bottom."""
