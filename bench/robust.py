@@ -6,9 +6,11 @@
     as a child process (Python start, imports, numba cache load, scenario, sampling, N nonlinear twin runs of
     1 s at 1 kHz on numba's threads, robust.json and runs-scenario.parquet written). Prints the wall time, the
     child's CPU time, and nonlinear runs per minute of wall time.
-(b) Dask: the same Monte Carlo (default-1khz, 1 s, ``--dask-samples`` runs, chunks of 256) on an in-process
-    LocalCluster of 1 worker process and of 2 (one thread each), after a warm-up run on each cluster (so the
-    workers have loaded the compiled kernel); prints the Monte Carlo's wall time on each and the ratio.
+(b) Dask: the same Monte Carlo (default-1khz, 1 s, ``--dask-samples`` runs, tasks of 256 runs) on an in-process
+    LocalCluster of 1 worker process and of 2, each worker single-threaded (one Dask thread, NUMBA_NUM_THREADS=1,
+    the serial kernel: 1 worker = 1 core), after a warm-up run on each cluster (so the workers have loaded the
+    compiled kernel); prints the Monte Carlo's wall time on each, the workers' CPU time, and the ratio; beside
+    it the same Monte Carlo in this process on 1 and on 2 numba threads (prange over runs).
 Both are wall-clock figures: on a shared machine other processes' load shows in them, so the load average is
 printed beside them.
 """
@@ -23,17 +25,19 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import pyarrow.parquet as pq
 
 from maglab.robust import cluster
 from maglab.robust.defaults import default_table
-from maglab.robust.montecarlo import monte_carlo
+from maglab.robust.montecarlo import CHUNK_RUNS, monte_carlo
 from maglab.robust.uncertainty import uncertainty_from_table
 from maglab.sim.scenario import load_scenario
 from maglab.sim.setup import prepare
 
 SCENARIO = "default-1khz"
 DURATION_S = 1.0
+DASK_CHUNK_RUNS = 256
 
 
 def _machine():
@@ -60,26 +64,56 @@ def throughput(samples):
           f"of {DURATION_S:g} s at 1 kHz per minute (target >= 100,000); CPU per run {cpu / rows * 1e3:.3f} ms")
 
 
+def _worker_cpu_s(client):
+    """CPU seconds (user + system) each worker process has used so far, summed over the workers."""
+    def cpu():
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        return usage.ru_utime + usage.ru_stime
+    return sum(client.run(cpu).values())
+
+
 def _dask_time(setup, uncertainty, samples, workers):
+    """(wall s, workers' CPU s, numba threads per worker) of the Monte Carlo on a LocalCluster of ``workers``."""
     client, local_cluster = cluster.connect(cluster.LOCAL, workers=workers)
     try:
         runner = cluster.DaskRunner(client)
+        threads = set(client.run(numba.get_num_threads).values())
         monte_carlo(setup, uncertainty, 2 * workers, seed=1, linear_runs=0, chunk_runs=1, runner=runner)
+        cpu = _worker_cpu_s(client)
         start = time.perf_counter()
-        monte_carlo(setup, uncertainty, samples, seed=0, linear_runs=0, chunk_runs=256, runner=runner)
-        return time.perf_counter() - start
+        monte_carlo(setup, uncertainty, samples, seed=0, linear_runs=0, chunk_runs=DASK_CHUNK_RUNS, runner=runner)
+        return time.perf_counter() - start, _worker_cpu_s(client) - cpu, threads
     finally:
         cluster.close(client, local_cluster)
 
 
+def _local_time(setup, uncertainty, samples, threads):
+    """Wall time of the same Monte Carlo in this process on ``threads`` numba threads (prange over runs)."""
+    numba.set_num_threads(threads)
+    try:
+        monte_carlo(setup, uncertainty, 2 * threads, seed=1, linear_runs=0)
+        start = time.perf_counter()
+        monte_carlo(setup, uncertainty, samples, seed=0, linear_runs=0)
+        return time.perf_counter() - start
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+
 def dask_scaling(samples):
-    """Wall time of the same Monte Carlo on LocalClusters of 1 and 2 single-threaded workers."""
+    """Wall time of the same Monte Carlo on LocalClusters of 1 and 2 single-threaded workers, and in this process
+    on 1 and 2 numba threads."""
     setup = prepare(load_scenario(SCENARIO).replace(scenario={"duration_s": DURATION_S}))
     uncertainty = uncertainty_from_table(default_table(setup), setup)
-    one = _dask_time(setup, uncertainty, samples, 1)
-    two = _dask_time(setup, uncertainty, samples, 2)
-    print(f"(b) Dask LocalCluster, {samples} runs of {DURATION_S:g} s in chunks of 256: 1 worker {one:.2f} s, "
-          f"2 workers {two:.2f} s -> {one / two:.2f}x (target >= 1.7x)")
+    (one, one_cpu, one_threads), (two, two_cpu, two_threads) = (_dask_time(setup, uncertainty, samples, w)
+                                                               for w in (1, 2))
+    print(f"(b) Dask LocalCluster, the same {samples} runs of {DURATION_S:g} s (seed 0) in tasks of "
+          f"{DASK_CHUNK_RUNS} runs, workers of 1 Dask thread and {one_threads | two_threads} numba thread(s):")
+    print(f"    1 worker {one:.2f} s wall ({one_cpu:.2f} CPU-s in the worker), 2 workers {two:.2f} s wall "
+          f"({two_cpu:.2f} CPU-s in the workers) -> {one / two:.2f}x (target >= 1.7x)")
+    local_one, local_two = (_local_time(setup, uncertainty, samples, t) for t in (1, 2))
+    print(f"    beside it, in this process (numba prange over runs, chunks of {CHUNK_RUNS}): 1 thread "
+          f"{local_one:.2f} s, 2 threads {local_two:.2f} s -> {local_one / local_two:.2f}x; 2 Dask workers "
+          f"against 2 threads: {local_two / two:.2f}x")
 
 
 def main():

@@ -1,5 +1,7 @@
-"""The Monte Carlo on a Dask LocalCluster of 2 worker processes gives the local run's numbers for the same seed."""
+"""The Monte Carlo on a Dask LocalCluster of 2 single-threaded worker processes gives the local run's numbers for the
+same seed."""
 
+import numba
 import numpy as np
 import pytest
 
@@ -19,6 +21,7 @@ def test_local_cluster_equals_local_run():
     try:
         runner = cluster.DaskRunner(client)
         assert "(2 workers)" in runner.where
+        assert set(client.run(numba.get_num_threads).values()) == {1}   # 1 worker = 1 core
         remote = monte_carlo(setup, uncertainty, 120, seed=11, linear_runs=0, chunk_runs=32, runner=runner)
     finally:
         cluster.close(client, local_cluster)

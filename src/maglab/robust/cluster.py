@@ -6,6 +6,7 @@ order, so a seed gives the same numbers here and on the local runner (docs/scale
 import math
 import os
 
+import dask
 import numpy as np
 from distributed import Client, LocalCluster
 
@@ -15,6 +16,7 @@ from maglab.sim import batch as B
 LOCAL = "local"
 TASKS_PER_WORKER = 4
 CONNECT_TIMEOUT_S = 10.0
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}  # a local worker process uses one core
 
 
 class ClusterError(MaglabError):
@@ -22,7 +24,7 @@ class ClusterError(MaglabError):
 
 
 def _run_chunk(setup, overrides):
-    """One task: a batch on the worker's one thread (several tasks share a worker's threads)."""
+    """One task: a batch on one thread (the serial kernel: a task never spreads over its worker's cores)."""
     return B.run_batch(setup, overrides, parallel=False)
 
 
@@ -48,12 +50,15 @@ class DaskRunner:
 
 def connect(address, workers=None, timeout_s=CONNECT_TIMEOUT_S):
     """A Dask ``(client, cluster)``: ``address`` "local" starts an in-process LocalCluster of ``workers``
-    single-threaded worker processes (default: the machine's cores); any other address is a running scheduler
-    (``tcp://host:8786``) reached within ``timeout_s`` seconds, cluster None. Close both when done
-    (:func:`close`)."""
+    single-threaded worker processes (default: the machine's cores; one Dask thread and one numba thread each,
+    so N workers use N cores); any other address is a running scheduler (``tcp://host:8786``) reached within
+    ``timeout_s`` seconds, cluster None. Close both when done (:func:`close`)."""
     if address == LOCAL:
         count = workers or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None)
+        # Set before the worker processes start (a spawned worker imports numba before a Nanny's env applies).
+        environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENV}
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+            cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None)
         return Client(cluster), cluster
     try:
         return Client(address, timeout=f"{timeout_s}s"), None
