@@ -29,9 +29,8 @@ import numba
 import pyarrow.parquet as pq
 
 from maglab.robust import cluster
-from maglab.robust.defaults import default_table
 from maglab.robust.montecarlo import CHUNK_RUNS, monte_carlo
-from maglab.robust.uncertainty import uncertainty_from_table
+from maglab.robust.uncertainty import run_uncertainty
 from maglab.sim.scenario import load_scenario
 from maglab.sim.setup import prepare
 
@@ -103,7 +102,7 @@ def dask_scaling(samples):
     """Wall time of the same Monte Carlo on LocalClusters of 1 and 2 single-threaded workers, and in this process
     on 1 and 2 numba threads."""
     setup = prepare(load_scenario(SCENARIO).replace(scenario={"duration_s": DURATION_S}))
-    uncertainty = uncertainty_from_table(default_table(setup), setup)
+    uncertainty = run_uncertainty(setup)
     (one, one_cpu, one_threads), (two, two_cpu, two_threads) = (_dask_time(setup, uncertainty, samples, w)
                                                                for w in (1, 2))
     print(f"(b) Dask LocalCluster, the same {samples} runs of {DURATION_S:g} s (seed 0) in tasks of "

@@ -23,9 +23,11 @@ LAW_MAGNETS = {
 
 
 def rig_dict_with(**tables):
-    """The McGill rig dict with some tables replaced (sources dropped, so they never dangle)."""
+    """The McGill rig dict with some tables replaced (sources and uncertainty dropped, so they never name a key
+    the new tables lack)."""
     data = copy.deepcopy(read_rig_dict("mcgill-2015"))
     data.pop("sources")
+    data.pop("uncertainty")
     data.update(copy.deepcopy(tables))
     return data
 

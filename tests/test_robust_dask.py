@@ -6,16 +6,15 @@ import numpy as np
 import pytest
 
 from maglab.robust import cluster
-from maglab.robust.defaults import default_table
 from maglab.robust.montecarlo import monte_carlo
-from maglab.robust.uncertainty import uncertainty_from_table
+from maglab.robust.uncertainty import run_uncertainty
 from maglab.sim.scenario import load_scenario
 from maglab.sim.setup import prepare
 
 
 def test_local_cluster_equals_local_run():
     setup = prepare(load_scenario("default-1khz").replace(scenario={"duration_s": 0.5}))
-    uncertainty = uncertainty_from_table(default_table(setup), setup)
+    uncertainty = run_uncertainty(setup)
     local = monte_carlo(setup, uncertainty, 120, seed=11, linear_runs=0, chunk_runs=32)
     client, local_cluster = cluster.connect("local", workers=2)
     try:

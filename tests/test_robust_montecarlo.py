@@ -4,9 +4,8 @@ summary is computed from the runs, and chunking does not change a run."""
 import numpy as np
 import pytest
 
-from maglab.robust.defaults import default_table
 from maglab.robust.montecarlo import monte_carlo, percentiles, sensitivity
-from maglab.robust.uncertainty import uncertainty_from_table
+from maglab.robust.uncertainty import run_uncertainty, uncertainty_from_table
 from maglab.sim import batch as B
 from maglab.sim.designs import design_controller
 from maglab.sim.scenario import load_scenario
@@ -15,7 +14,7 @@ from maglab.sim.simulator import simulate
 
 ZERO_SPREAD = {"ball.mass_kg": {"normal_sigma": 0.0}, "coil.resistance_ohm": {"uniform": [25.267, 25.267]},
                "magnet.k1_H_m": {"percent": 0.0}, "driver.gain_V_per_V": {"normal_sigma": 0.0},
-               "sensor.gain": {"normal_sigma": 0.0}, "sensor.offset": {"normal_sigma": 0.0},
+               "sensor.gain": {"normal_sigma": 0.0}, "sensor.offset_V": {"normal_sigma": 0.0},
                "loop.delay_samples": {"uniform": [0.0, 0.0]}}
 
 
@@ -38,7 +37,7 @@ def test_zero_spread_equals_the_nominal_twin_run(scenario):
 def _hold(scenario, design, samples=160):
     sc = load_scenario(scenario)
     setup = prepare(sc, controller=design_controller(design, sc.rig, 0.006))
-    return monte_carlo(setup, uncertainty_from_table(default_table(setup), setup), samples, seed=0,
+    return monte_carlo(setup, run_uncertainty(setup), samples, seed=0,
                        design=design, linear_runs=12).to_dict()
 
 
@@ -50,15 +49,15 @@ def test_fragile_design_holds_less_often_than_a_robust_one():
     assert robust["linear"]["stable_fraction"] == 1.0 > fragile["linear"]["stable_fraction"]
     assert fragile["hold_fraction"] < 0.5 < 0.9 < robust["hold_fraction"]
     worst = fragile["worst"][0]
-    assert worst["metrics"]["held"] is False and set(worst["parameters"]) == set(default_table(
-        prepare(load_scenario("default"))))
+    assert worst["metrics"]["held"] is False and set(worst["parameters"]) == set(run_uncertainty(
+        prepare(load_scenario("default"))).keys)
     ranked = [s["parameter"] for s in fragile["sensitivity"]]
     assert ranked.index("loop.delay_samples") < 3  # a sample of delay at 10 ms costs ~36 degrees at 240 rad/s
 
 
 def test_chunking_does_not_change_a_run():
     setup = prepare(load_scenario("default-1khz").replace(scenario={"duration_s": 0.4}))
-    uncertainty = uncertainty_from_table(default_table(setup), setup)
+    uncertainty = run_uncertainty(setup)
     one = monte_carlo(setup, uncertainty, 40, seed=9, linear_runs=0, chunk_runs=40)
     many = monte_carlo(setup, uncertainty, 40, seed=9, linear_runs=0, chunk_runs=7)
     np.testing.assert_array_equal(one.metrics, many.metrics)

@@ -98,7 +98,9 @@ def _rig_file(tmp_path, name, magnet):
     data = read_rig_dict("mcgill-2015")
     data["name"] = name
     data["magnet"] = magnet
-    data["sources"] = {k: v for k, v in data.get("sources", {}).items() if not k.startswith("magnet.")}
+    data["sources"] = {k: v for k, v in data.get("sources", {}).items()
+                       if not k.startswith(("magnet.", "uncertainty.magnet."))}
+    data["uncertainty"] = {k: v for k, v in data["uncertainty"].items() if not k.startswith("magnet.")}
     path = tmp_path / f"{name}.toml"
     path.write_text(tomli_w.dumps(data))
     return str(path)

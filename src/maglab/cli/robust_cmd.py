@@ -93,14 +93,13 @@ def _setups(args):
 def _run(args):
     from maglab.plotting import figure_bytes
     from maglab.robust import cluster
-    from maglab.robust.defaults import default_table
     from maglab.robust.montecarlo import monte_carlo
     from maglab.robust.plots import monte_carlo_figure
-    from maglab.robust.uncertainty import read_uncertainty_table, uncertainty_from_table
+    from maglab.robust.uncertainty import read_uncertainty_table, run_uncertainty
 
     setups = _setups(args)
     table = read_uncertainty_table(args.uncertainty) if args.uncertainty else None
-    jobs = [(name, setup, uncertainty_from_table(table or default_table(setup), setup)) for name, setup in setups]
+    jobs = [(name, setup, run_uncertainty(setup, table, args.uncertainty)) for name, setup in setups]
     client = cluster_handle = runner = None
     if args.scheduler:
         client, cluster_handle = cluster.connect(args.scheduler, args.workers)
@@ -146,8 +145,8 @@ def register(subparsers):
     """Add ``maglab robust``."""
     parser = subparsers.add_parser(
         "robust", help="Monte Carlo over the rig's uncertainty on the batched twin",
-        description="Run a scenario over sampled rigs (the [uncertainty] of --uncertainty FILE, or the bundled "
-                    "rig's default table, docs/robust.md): hold fraction, settling-time and overshoot percentiles, "
+        description="Run a scenario over sampled rigs (the [uncertainty] table of --uncertainty FILE, or "
+                    "the rig file's own, docs/robust.md): hold fraction, settling-time and overshoot percentiles, "
                     "worst runs, sensitivity, and the linear sampled-loop spread. Bundled scenarios: "
                     + ", ".join(bundled_scenario_names()) + ".")
     parser.add_argument("lab", nargs="?", metavar="LAB.toml",
@@ -161,7 +160,7 @@ def register(subparsers):
                         help=f"sampled rigs per design (default {DEFAULT_SAMPLES})")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the sampled rigs (default 0)")
     parser.add_argument("--duration", type=float, metavar="S", help="run length (s) instead of the scenario's")
-    parser.add_argument("--uncertainty", metavar="FILE", help="TOML file with an [uncertainty] table")
+    parser.add_argument("--uncertainty", metavar="FILE", help="TOML file with an [uncertainty] table (replaces the rig file's own)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on Dask: 'local' starts an in-process LocalCluster, or a scheduler address such "
                              "as tcp://host:8786 (default: numba threads in this process)")

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from maglab.errors import RigError
 from maglab.rig.schema import CURRENT_LAG_KEYS, rig_from_dict
+from maglab.rig.uncertainty import LOOP_KEYS
 
 DEFAULT_RIG = "mcgill-2015"
 _DATA = resources.files("maglab.rig") / "data"
@@ -43,12 +44,17 @@ def read_rig_dict(name_or_path):
 def merge_fragment(rig_dict, fragment, replace=()):
     """A copy of the parsed rig file ``rig_dict`` with an identification ``fragment`` (its tables) merged in.
 
-    Tables named in ``replace`` are replaced whole and lose their old ``[sources]`` entries (e.g. a new sensor
-    calibration with another number of zones); the others are updated key by key. Validate the result with
+    Tables named in ``replace`` are replaced whole and lose their old ``[sources]`` and ``[uncertainty]``
+    entries (e.g. a new sensor calibration with another number of zones, a force law fitted anew; the loop's
+    uncertainty keys such as ``sensor.gain`` stay); the others are updated key by key. Validate the result with
     :func:`rig_from_dict`.
     """
     data = {k: dict(v) if isinstance(v, dict) else v for k, v in rig_dict.items()}
-    sources = {k: v for k, v in data.get("sources", {}).items() if k.partition(".")[0] not in replace}
+    stale = {key for key in data.get("uncertainty", {}) if key not in LOOP_KEYS and key.partition(".")[0] in replace}
+    if "uncertainty" in data:
+        data["uncertainty"] = {k: v for k, v in data["uncertainty"].items() if k not in stale}
+    sources = {k: v for k, v in data.get("sources", {}).items()
+               if k.partition(".")[0] not in replace and k.partition(".")[2] not in stale}
     for table, values in fragment.items():
         if table == "sources":
             sources.update(values)
@@ -98,7 +104,7 @@ def rig_to_dict(rig):
 
     Values the rig does not have are left out, not written as None (TOML has no null): the coil resistance and
     the inductance keys of a current-driven rig without them, the parameters of the current lags not chosen, the
-    ``[sensor]`` table of a rig without a calibration. ``[sources]`` entries are kept for the keys written.
+    ``[sensor]`` and ``[uncertainty]`` tables of a rig without them. ``[sources]`` entries are kept for the keys written.
     """
     tables = {
         "ball": {"mass_kg": rig.mass_kg, "gravity_m_per_s2": rig.gravity_m_per_s2},
@@ -112,6 +118,8 @@ def rig_to_dict(rig):
         tables["coil"] = {"resistance_ohm": rig.coil_resistance_ohm}
     if rig.sensor is not None:
         tables["sensor"] = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(rig.sensor).items()}
+    if rig.uncertainty:
+        tables["uncertainty"] = {key: dict(spec) for key, spec in rig.uncertainty.items()}
     sources = {key: text for key, text in rig.sources.items()
                if key.partition(".")[2] in tables.get(key.partition(".")[0], {})}
     return {"name": rig.name, "description": rig.description, **tables, **({"sources": sources} if sources else {})}

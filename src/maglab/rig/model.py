@@ -81,7 +81,9 @@ class CurrentDriver:
 class Rig:
     """A maglev rig. ``z`` is the gap below the magnet face (m, grows downward); the support is at ``z_max_m``.
 
-    ``coil_resistance_ohm`` is None for a current-driven rig whose file has no [coil] table."""
+    ``coil_resistance_ohm`` is None for a current-driven rig whose file has no [coil] table; ``uncertainty`` is
+    the rig file's checked ``[uncertainty]`` table ({key: {distribution: value}}, :mod:`maglab.rig.uncertainty`),
+    empty without one."""
 
     name: str
     description: str
@@ -95,6 +97,7 @@ class Rig:
     sample_period_s: float
     sensor: object = None
     sources: dict = field(default_factory=dict)
+    uncertainty: dict = field(default_factory=dict)
 
     @property
     def weight_N(self):

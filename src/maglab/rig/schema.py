@@ -1,10 +1,13 @@
 """Rig-file schema and validation: a parsed TOML dict becomes a :class:`Rig`, or one RigError lists every problem
 of the file (each naming its field), separated by '; '."""
 
+import dataclasses
+
 from maglab.errors import RigError
 from maglab.rig.magnet import FORCE_LAWS, mudry_to_thesis
 from maglab.rig.model import CURRENT_LAGS, CurrentDriver, Rig, VoltageDriver
 from maglab.rig.sensor import SensorCalibration
+from maglab.rig.uncertainty import check_rig_uncertainty
 from maglab.validate import check_choice, check_positive, check_real
 
 OWNER = "Rig"
@@ -37,7 +40,7 @@ CURRENT_LAG_KEYS = {"static": {}, "first_order": {"bandwidth_Hz": "positive"},
                     "gap_exponential": {"tau_p1_s_m": "positive", "tau_p2_m": "positive"}}
 SENSOR_KEYS = {"kind", "breakpoints_m", "slopes_V_per_m", "intercepts_V", "bandwidth_Hz"}
 TOP_LEVEL = {"name", "description", "ball", "magnet", "coil", "driver", "travel", "operating_point", "sampling",
-             "sensor", "sources"}
+             "sensor", "uncertainty", "sources"}
 
 
 class _Problems:
@@ -274,7 +277,18 @@ def rig_from_dict(data, default_name="rig"):
     sensor = _sensor(data, problems)
     sources = _sources(data, problems)
     problems.raise_if_any()
-    return Rig(name=name, description=description, mass_kg=ball["mass_kg"],
-               gravity_m_per_s2=ball["gravity_m_per_s2"], magnet=magnet,
-               coil_resistance_ohm=coil["resistance_ohm"], driver=driver, z_max_m=z_max, z0_m=z0,
-               sample_period_s=sampling["period_s"], sensor=sensor, sources=sources)
+    rig = Rig(name=name, description=description, mass_kg=ball["mass_kg"],
+              gravity_m_per_s2=ball["gravity_m_per_s2"], magnet=magnet,
+              coil_resistance_ohm=coil["resistance_ohm"], driver=driver, z_max_m=z_max, z0_m=z0,
+              sample_period_s=sampling["period_s"], sensor=sensor, sources=sources)
+    if "uncertainty" not in data:
+        return rig
+    uncertainty = check_rig_uncertainty(data["uncertainty"], rig, rig_constraints(rig), OWNER, RigError)
+    return dataclasses.replace(rig, uncertainty=uncertainty)
+
+
+def rig_constraints(rig):
+    """The schema's ranges ("positive", "nonnegative", "real") of the values of ``rig``'s ball, coil, driver and
+    magnet tables ({table: {key: range}})."""
+    return {"ball": TABLE_KEYS["ball"], "coil": TABLE_KEYS["coil"], "driver": DRIVER_KEYS[rig.driver.mode],
+            "magnet": MAGNET_KEYS[rig.magnet.name]}

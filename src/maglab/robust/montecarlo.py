@@ -66,7 +66,8 @@ class MonteCarloResult:
             "worst": self.worst(),
             "sensitivity": sensitivity(self.values, m),
             "linear": self.linear.to_dict(),
-            "uncertainty": self.uncertainty.to_dict(),
+            "uncertainty": self.uncertainty.to_dict(), "uncertainty_source": self.uncertainty.source,
+            "uncertainty_not_applied": list(self.uncertainty.not_applied),
             "elapsed_s": self.elapsed_s,
         }
 

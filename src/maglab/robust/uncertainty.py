@@ -1,20 +1,12 @@
-"""The rig's uncertainty: one distribution per parameter, validated against the parameter's physical range, and
-sampled into per-run overrides of the batched twin (docs/robust.md).
+"""The rig's uncertainty for a prepared run: the distributions of the rig file's ``[uncertainty]`` table (or of a
+separate file's, which wins), centred on the run's nominal values, sampled into per-run overrides of the batched
+twin (docs/robust.md).
 
-An ``[uncertainty]`` table maps a parameter key to one distribution::
-
-    [uncertainty]
-    "ball.mass_kg" = { percent = 5 }                 # uniform within +-5 % of the nominal value
-    "coil.resistance_ohm" = { uniform = [25.3, 32.8] }   # uniform between two absolute values
-    "sensor.gain" = { normal_sigma = 0.01 }          # normal around the nominal, truncated at +-3 sigma
-
-Keys: a rig-file key whose value the compiled physics uses as is (``ball.mass_kg``, ``coil.resistance_ohm``,
-``driver.gain_V_per_V`` / ``driver.offset_V`` (or ``_A``), the force law's constants such as
-``magnet.k1_H_m``), and the loop's ``sensor.gain`` (nominal 1), ``sensor.offset`` (sensor unit, nominal 0),
-``sensor.noise_rms`` (sensor unit, nominal: the scenario's) and ``loop.delay_samples`` (nominal: the scenario's;
-sampled values are rounded to whole samples). A distribution whose range (``uniform``/``percent``: its bounds;
-``normal_sigma``: nominal +- 3 sigma) leaves the parameter's physical range (a mass must stay > 0) is rejected
-with one message: nothing is clipped silently.
+The table's format and its checks are :mod:`maglab.rig.uncertainty`'s (keys, ``normal_sigma``/``uniform``/
+``percent``, the physical range of each parameter): a distribution that leaves the range (a mass must stay > 0)
+is rejected with one message, nothing is clipped silently. Here the loop's keys get the scenario's nominal values
+(its sensor noise, its delay), and keys of the other sensor unit (``sensor.offset_m`` for a run whose sensor reads
+in V) do not apply to the run: they are listed in :attr:`Uncertainty.not_applied`.
 """
 
 import dataclasses
@@ -24,58 +16,30 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.special import ndtr, ndtri
 
 from maglab.errors import MaglabError
 from maglab.plant.physics import N_PLANT, plant_parameters
-from maglab.rig.schema import DRIVER_KEYS, MAGNET_KEYS, TABLE_KEYS
+from maglab.rig.schema import rig_constraints
+from maglab.rig.uncertainty import LOOP_KEYS, LOOP_NOMINALS, RIG_ATTRIBUTES, distribution, key_constraint, rig_value
 from maglab.sim.batch import RunOverrides, scenario_noise_rms
-from maglab.validate import check_real
 
 OWNER = "Uncertainty"
-TRUNCATION_SIGMAS = 3.0
-KINDS = ("normal_sigma", "uniform", "percent")
-# Loop parameters that are not in the rig file, with their physical range (the rig schema's words).
-LOOP_KEYS = {"sensor.gain": "positive", "sensor.offset": "real", "sensor.noise_rms": "nonnegative",
-             "loop.delay_samples": "nonnegative"}
-RIG_ATTRIBUTES = {"ball.mass_kg": "mass_kg", "coil.resistance_ohm": "coil_resistance_ohm"}
+SENSOR_UNIT_KEYS = {"sensor.offset": ("sensor.offset_V", "sensor.offset_m"),
+                    "sensor.noise_rms": ("sensor.noise_rms_V", "sensor.noise_rms_m")}
 
 
 class UncertaintyError(MaglabError):
-    """An uncertainty table (a parameter key or its distribution) is invalid."""
-
-
-@dataclass(frozen=True)
-class Distribution:
-    """One parameter's distribution: ``kind`` in KINDS, its range ``low``..``high`` (the truncation for a normal),
-    the ``nominal`` value and, for a normal, ``sigma``."""
-
-    key: str
-    kind: str
-    nominal: float
-    low: float
-    high: float
-    sigma: float = 0.0
-
-    def sample(self, u):
-        """Values for uniform numbers ``u`` in [0, 1): inverse CDF of the (truncated) distribution."""
-        if self.kind == "normal_sigma":
-            if self.sigma == 0.0:
-                return np.full(u.shape, self.nominal)
-            lo, hi = ndtr(-TRUNCATION_SIGMAS), ndtr(TRUNCATION_SIGMAS)
-            return self.nominal + self.sigma * ndtri(lo + u * (hi - lo))
-        return self.low + u * (self.high - self.low)
-
-    def to_dict(self):
-        out = {"kind": self.kind, "nominal": self.nominal, "low": self.low, "high": self.high}
-        return out | ({"sigma": self.sigma} if self.kind == "normal_sigma" else {})
+    """An uncertainty table (a parameter key or its distribution) is invalid, or a rig has none."""
 
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """The validated distributions of one rig in one scenario, in the table's order."""
+    """The validated distributions of one rig in one scenario, in the table's order; ``source`` says where the
+    table came from; ``not_applied``: keys of the table in the other sensor unit than the run's."""
 
     distributions: tuple
+    source: str = ""
+    not_applied: tuple = ()
 
     @property
     def keys(self):
@@ -85,38 +49,8 @@ class Uncertainty:
         return {d.key: d.to_dict() for d in self.distributions}
 
 
-def _constraint(key, rig):
-    """The physical range of ``key`` on ``rig`` ("positive", "nonnegative", "real"), or raise naming the key."""
-    if key in LOOP_KEYS:
-        return LOOP_KEYS[key]
-    section, _, name = key.partition(".")
-    tables = {"ball": TABLE_KEYS["ball"], "coil": TABLE_KEYS["coil"], "driver": DRIVER_KEYS[rig.driver.mode],
-              "magnet": MAGNET_KEYS[rig.magnet.name]}
-    if section in tables and name in tables[section] and _rig_value(rig, key) is not None:
-        return tables[section][name]
-    allowed = sorted(set(LOOP_KEYS) | set(RIG_ATTRIBUTES) | {f"driver.{k}" for k in DRIVER_KEYS[rig.driver.mode]
-                                                             if k.startswith(("gain", "offset"))}
-                     | {f"magnet.{k}" for k in MAGNET_KEYS[rig.magnet.name] if _has_field(rig.magnet, k)})
-    raise UncertaintyError(f"Unknown key '{key}' in {OWNER} for rig '{rig.name}' (allowed: {', '.join(allowed)}).")
-
-
-def _has_field(obj, name):
-    return name in {f.name for f in dataclasses.fields(obj)}
-
-
-def _rig_value(rig, key):
-    """The nominal value of a rig-file key on ``rig`` (None when the rig has no such field)."""
-    if key in RIG_ATTRIBUTES:
-        return getattr(rig, RIG_ATTRIBUTES[key])
-    section, _, name = key.partition(".")
-    holder = {"driver": rig.driver, "magnet": rig.magnet}.get(section)
-    if holder is None or not _has_field(holder, name):
-        return None
-    return getattr(holder, name)
-
-
 def with_values(rig, values):
-    """A copy of ``rig`` with rig-file keys set ({"ball.mass_kg": 0.011, "magnet.k1_H_m": 4.4e-4, ...}); loop keys
+    """A copy of ``rig`` with rig keys set ({"ball.mass_kg": 0.011, "magnet.k1_H_m": 4.4e-4, ...}); loop keys
     (sensor.*, loop.*) are ignored."""
     changes, driver, magnet = {}, {}, {}
     for key, value in values.items():
@@ -135,53 +69,21 @@ def with_values(rig, values):
 
 
 def _nominal(key, setup):
-    if key == "sensor.gain":
-        return 1.0
-    if key == "sensor.offset":
-        return 0.0
-    if key == "sensor.noise_rms":
+    if key in LOOP_NOMINALS:
+        return LOOP_NOMINALS[key]
+    if key in SENSOR_UNIT_KEYS["sensor.noise_rms"]:
         return scenario_noise_rms(setup)
     if key == "loop.delay_samples":
         return float(setup.delay_samples)
-    return float(_rig_value(setup.rig, key))
+    return float(rig_value(setup.rig, key))
 
 
-def _distribution(key, spec, nominal, constraint):
-    where = f"uncertainty.{key}"
-    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in KINDS:
-        raise UncertaintyError(f"The '{where}' parameter of {OWNER} must be a table with one of "
-                               f"{', '.join(KINDS)}. Got {spec!r} instead.")
-    kind, value = next(iter(spec.items()))
-    sigma = 0.0
-    if kind == "normal_sigma":
-        sigma = check_real(value, f"{where}.normal_sigma", OWNER, UncertaintyError, minimum=0.0)
-        low, high = nominal - TRUNCATION_SIGMAS * sigma, nominal + TRUNCATION_SIGMAS * sigma
-        span = f"nominal {nominal:g} +- {TRUNCATION_SIGMAS:g} sigma"
-    elif kind == "percent":
-        percent = check_real(value, f"{where}.percent", OWNER, UncertaintyError, minimum=0.0, maximum=100.0)
-        if nominal == 0.0 and percent > 0.0:
-            raise UncertaintyError(f"The '{where}.percent' parameter of {OWNER} is relative to a nominal value of 0; "
-                                   f"give 'uniform' or 'normal_sigma' in the parameter's unit instead.")
-        low, high = sorted((nominal * (1.0 - percent / 100.0), nominal * (1.0 + percent / 100.0)))
-        span = f"nominal {nominal:g} +- {percent:g} %"
-    else:
-        if not isinstance(value, list) or len(value) != 2:
-            raise UncertaintyError(f"The '{where}.uniform' parameter of {OWNER} must be [low, high]. "
-                                   f"Got {value!r} instead.")
-        low, high = (check_real(v, f"{where}.uniform[{k}]", OWNER, UncertaintyError) for k, v in enumerate(value))
-        if low > high:
-            raise UncertaintyError(f"The '{where}.uniform' parameter of {OWNER} must have low <= high. "
-                                   f"Got {value!r} instead.")
-        span = "uniform"
-    if (constraint == "positive" and low <= 0.0) or (constraint == "nonnegative" and low < 0.0):
-        bound = "> 0" if constraint == "positive" else ">= 0"
-        raise UncertaintyError(f"The '{where}' distribution of {OWNER} reaches {low:.6g} ({span}); {key} must stay "
-                               f"{bound} over the whole range (normal distributions are truncated at "
-                               f"+-{TRUNCATION_SIGMAS:g} sigma, never clipped). Narrow it.")
-    return Distribution(key=key, kind=kind, nominal=nominal, low=low, high=high, sigma=sigma)
+def _applies(key, setup):
+    """False for a sensor offset or noise key in the other unit than the run's sensor."""
+    return not any(key in keys and not key.endswith("_" + setup.sensor_unit) for keys in SENSOR_UNIT_KEYS.values())
 
 
-def uncertainty_from_table(table, setup):
+def uncertainty_from_table(table, setup, source="table"):
     """Validate an ``[uncertainty]`` table (key -> {distribution}) for the prepared run ``setup`` (its rig and
     its sensor/delay nominal values).
 
@@ -191,6 +93,8 @@ def uncertainty_from_table(table, setup):
         Parameter key -> one-entry table (``normal_sigma``, ``uniform`` or ``percent``).
     setup : maglab.sim.setup.TwinSetup
         The nominal run the distributions are centred on.
+    source : str
+        Where the table comes from (shown in the record).
 
     Returns
     -------
@@ -203,13 +107,34 @@ def uncertainty_from_table(table, setup):
     """
     if not isinstance(table, dict):
         raise UncertaintyError(f"The '[uncertainty]' entry of {OWNER} must be a table. Got {table!r} instead.")
-    out = []
+    constraints = rig_constraints(setup.rig)
+    out, skipped = [], []
     for key, spec in table.items():
-        constraint = _constraint(key, setup.rig)
+        constraint = key_constraint(key, setup.rig, constraints, OWNER, UncertaintyError)
         if key not in LOOP_KEYS and key != "ball.mass_kg":
             _plant_slot(setup.rig, key)
-        out.append(_distribution(key, spec, _nominal(key, setup), constraint))
-    return Uncertainty(tuple(out))
+        if not _applies(key, setup):
+            skipped.append(key)
+            continue
+        out.append(distribution(key, spec, _nominal(key, setup), constraint, OWNER, UncertaintyError))
+    return Uncertainty(tuple(out), source=source, not_applied=tuple(skipped))
+
+
+def run_uncertainty(setup, table=None, source=None):
+    """The uncertainty of a prepared run: ``table`` (e.g. from ``--uncertainty FILE``, named ``source``) when
+    given, else the rig file's own ``[uncertainty]`` table.
+
+    Raises
+    ------
+    UncertaintyError
+        The rig has no table and none is given, or the table is invalid for the run.
+    """
+    if table is not None:
+        return uncertainty_from_table(table, setup, source or "file")
+    if not setup.rig.uncertainty:
+        raise UncertaintyError(f"Rig '{setup.rig.name}' has no [uncertainty] table: add one to its rig file "
+                               f"(docs/robust.md) or give one with --uncertainty FILE.")
+    return uncertainty_from_table(setup.rig.uncertainty, setup, f"rig file of '{setup.rig.name}'")
 
 
 def read_uncertainty_table(path):
@@ -253,14 +178,22 @@ def overrides_for(setup, values, samples):
     return RunOverrides(
         params=params, mass_kg=mass,
         sensor_gain=np.asarray(values.get("sensor.gain", np.ones(samples)), float),
-        sensor_offset=np.asarray(values.get("sensor.offset", np.zeros(samples)), float),
-        noise_rms=np.asarray(values.get("sensor.noise_rms", np.full(samples, nominal_noise)), float),
+        sensor_offset=np.asarray(_unit_value(values, "sensor.offset", np.zeros(samples)), float),
+        noise_rms=np.asarray(_unit_value(values, "sensor.noise_rms", np.full(samples, nominal_noise)), float),
         delay_samples=np.asarray(values.get("loop.delay_samples", np.full(samples, setup.delay_samples)),
                                  float).astype(np.int64))
 
 
+def _unit_value(values, name, default):
+    """The sampled column of the sensor key ``name`` (in whichever unit was sampled), or ``default``."""
+    for key in SENSOR_UNIT_KEYS[name]:
+        if key in values:
+            return values[key]
+    return default
+
+
 def _plant_slot(rig, key):
-    nominal = _rig_value(rig, key)
+    nominal = rig_value(rig, key)
     probe = nominal * 1.5 + 1.0
     changed = np.flatnonzero(plant_parameters(with_values(rig, {key: probe})) != plant_parameters(rig))
     if changed.size != 1 or changed[0] >= N_PLANT or \
