@@ -155,6 +155,34 @@ def test_report_numbers_equal_maglab_simulate(report_dir, capsys):
             assert simulated[key] == pytest.approx(mine[key], rel=1e-9, abs=1e-12), (name, key)
 
 
+def test_report_robustness_is_maglab_robust_on_the_same_scenario(report_dir, capsys):
+    """report.json's robust.<design>: the Monte Carlo of the design's step scenario on the rig file's uncertainty,
+    as `maglab robust SCENARIO` computes it with the same seed and counts; the section is on the page."""
+    data = json.loads((report_dir / "report.json").read_text())
+    assert set(data["robust"]) == set(data["designs"])
+    by_slug = {"-".join("".join(c if c.isalnum() else " " for c in n.lower()).split()): n for n in data["designs"]}
+    checked = 0
+    for path in sorted((report_dir / "scenarios").glob("*-step.toml")):
+        name = by_slug[path.stem[: -len("-step")]]
+        mine = data["robust"][name]
+        assert mine["reason"] is None and mine["runs"] == 200 and mine["linear"]["runs"] == 8
+        if name not in ("PD", "Method B (thesis J21, reference)"):
+            continue
+        capsys.readouterr()
+        assert main(["robust", "--scenario", str(path), "--samples", "200", "--seed", str(data["settings"]["seed"]),
+                     "--linear-samples", "8", "--json"]) == 0
+        robust = json.loads(capsys.readouterr().out)
+        assert robust["hold_fraction"] == mine["hold_fraction"], name
+        _same(robust["settling_time_s"], mine["settling_time_s"], name)
+        _same(robust["linear"]["phase_margin_deg"], mine["linear"]["phase_margin_deg"], name)
+        checked += 1
+    assert checked == 2
+    reference = data["robust"]["Method B (thesis J21, reference)"]
+    assert reference["hold_fraction"] < data["robust"]["PD"]["hold_fraction"]   # PM < 0 at 10 ms (thesis J21)
+    html = (report_dir / "report.html").read_text()
+    assert "Robustness over the rig&#x27;s uncertainty" in html or "Robustness over the rig's uncertainty" in html
+
+
 def test_report_runs_on_a_current_driven_rig_without_sensor_calibration():
     """heig-vd-2008: current driver, no [sensor] table (the twin then uses an ideal laser)."""
     messages = []

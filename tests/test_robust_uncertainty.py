@@ -7,11 +7,24 @@ import dataclasses
 import numpy as np
 import pytest
 
-from maglab.plant.physics import N_PLANT, plant_parameters
 from maglab.errors import RigError
-from maglab.rig import load_rig, merge_fragment, read_rig_dict, rig_from_dict, rig_to_dict
-from maglab.robust.uncertainty import (UncertaintyError, overrides_for, read_uncertainty_table, run_uncertainty,
-                                       sample_values, uncertainty_from_table, with_values)
+from maglab.plant.physics import N_PLANT, plant_parameters
+from maglab.rig import (
+    load_rig,
+    merge_fragment,
+    read_rig_dict,
+    rig_from_dict,
+    rig_to_dict,
+)
+from maglab.robust.uncertainty import (
+    UncertaintyError,
+    overrides_for,
+    read_uncertainty_table,
+    run_uncertainty,
+    sample_values,
+    uncertainty_from_table,
+    with_values,
+)
 from maglab.sim.scenario import load_scenario, scenario_from_dict
 from maglab.sim.setup import prepare
 
@@ -78,8 +91,8 @@ def test_rig_file_table_round_trips_and_a_file_wins(setup, tmp_path):
 
 @pytest.mark.parametrize("entry, message", [
     ({"ball.mass_kg": {"normal_sigma": 0.005}},
-     "The 'uncertainty.ball.mass_kg' distribution of Rig reaches -0.00415 (nominal 0.01085 +- 3 sigma); "
-     "ball.mass_kg must stay > 0"),
+     ("The 'uncertainty.ball.mass_kg' distribution of Rig reaches -0.00415 (nominal 0.01085 +- 3 sigma); "
+      "ball.mass_kg must stay > 0")),
     ({"magnet.L0_H": {"percent": [-100, 10]}}, "magnet.L0_H must stay > 0"),
     ({"sensor.noise_rms_V": {"uniform": [1e-3]}}, "'uncertainty.sensor.noise_rms_V.uniform' parameter of Rig must be"),
     ({"travel.z_max_m": {"percent": 5}}, "Unknown key 'travel.z_max_m' in Rig for rig 'mcgill-2015'"),

@@ -1,4 +1,5 @@
-"""The main job, computed: identify, linearize, design, analyse, discretize, simulate and compare.
+"""The main job, computed: identify, linearize, design, analyse, discretize, simulate, sample the rig's
+uncertainty and compare.
 
 :func:`run_report` returns a :class:`ReportResult` (plain data for ``report.json`` plus the figures); the
 rendering lives in :mod:`maglab.report.render`. Everything is computed with the library's public functions, so
@@ -22,7 +23,13 @@ from maglab.plotting import figure_bytes
 from maglab.report import figures
 from maglab.report.designs import BAND, report_designs
 from maglab.report.reproduce import reproduction_rows
-from maglab.report.twin import controller_expression, disturbance_force_N, twin_runs, twin_step_metrics
+from maglab.report.robust import robust_runs
+from maglab.report.twin import (
+    controller_expression,
+    disturbance_force_N,
+    twin_runs,
+    twin_step_metrics,
+)
 from maglab.rig.summary import rig_summary
 
 OVERSHOOT_DEFINITION = ("overshoot = 100 (y_peak - y_final)/|y_final| (%) and settling in the band around y_final of "
@@ -145,6 +152,8 @@ def run_report(lab=None, progress=lambda message: None, reproduce=True):
                        + " ".join(notes.values()))
     sampled = _discretization(designs, plant, rig.sample_period_s, progress)
     runs, scenarios = twin_runs(rig, designs, sampled, progress, lab.step_m)
+    durations = {name: kinds["step"]["scenario"]["duration_s"] for name, kinds in scenarios.items()}
+    robust = robust_runs(rig, designs, durations, lab.step_m, lab.seed, progress)
     reproduction = None
     if reproduce:
         progress("reproduce the sources' numbers")
@@ -187,6 +196,7 @@ def run_report(lab=None, progress=lambda message: None, reproduce=True):
         "twin_step": {name: twin_step_metrics(kinds["step"], rig.z0_m, lab.specs.settling_band)
                       for name, kinds in runs.items()},
         "scenarios": scenarios,
+        "robust": robust,
         "reproduction": reproduction,
     }
     rig_toml = ("# The rig maglab report ran on: the rig file with the lab's measurements merged in.\n"

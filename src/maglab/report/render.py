@@ -4,6 +4,8 @@ import math
 
 from maglab.report.document import Code, Figure, Section, Table, Warn
 
+ROBUST_HOLD_WARN = 0.95   # a hold fraction below this is shown as a warning
+
 
 def fmt(value, digits=4, scale=1.0, unit=""):
     """A number for a table: ``digits`` significant figures after scaling; "-" when missing, "inf" when infinite."""
@@ -306,6 +308,46 @@ def _twin_section(data, figures):
                    (figures["twin_step"], figures["twin_disturbance"]))
 
 
+def _p50_p90(stats, scale=1.0, unit=""):
+    """"p50 / p90" of a percentile record ("-" when no run qualifies)."""
+    return "-" if stats is None else f"{fmt(stats['p50'], scale=scale, unit=unit)} / " \
+                                     f"{fmt(stats['p90'], scale=scale, unit=unit)}"
+
+
+def _robust_row(name, entry):
+    if entry.get("reason"):
+        return (name, Warn(f"not sampled: {entry['reason']}"), "-", "-", "-", "-", "-", "-")
+    linear = entry["linear"]
+    pm, ms = linear["phase_margin_deg"], linear["ms"]
+    hold = f"{entry['hold_fraction'] * 100:.1f} %"
+    return (name, Warn(hold) if entry["hold_fraction"] < ROBUST_HOLD_WARN else hold,
+            _p50_p90(entry["settling_time_s"], 1e3, " ms"), _p50_p90(entry["overshoot_pct"], unit=" %"),
+            "-" if linear["stable_fraction"] is None else f"{linear['stable_fraction'] * 100:.0f} %",
+            "-" if pm is None else f"{fmt(pm['min'], 3)} .. {fmt(pm['max'], 3)} deg (p50 {fmt(pm['p50'], 3)})",
+            "-" if ms is None else fmt(ms["max"]), ", ".join(entry["most_sensitive"]) or "-")
+
+
+def _robust_section(data, figures):
+    robust = data.get("robust")
+    if not robust:
+        return None
+    sampled = next((e for e in robust.values() if not e.get("reason")), None)
+    text = ("No design could be sampled." if sampled is None else
+            f"Each design's {data['settings']['step_m'] * 1e3:g} mm twin step on {sampled['runs']} rigs sampled from "
+            f"the {sampled['uncertainty_source']}'s [uncertainty] table (seed {sampled['seed']}; maglab robust "
+            f"runs the same, docs/robust.md). Holds: the ball stays in flight from its first flight to the end. "
+            f"Settling: the {sampled['settling_band'] * 100:g} % band of the step around the run's final gap, from "
+            f"the step, over the runs that settle (maglab robust's definition, not the twin table's). Linear: the "
+            f"first {sampled['linear']['runs']} sampled rigs' sampled loops (stable fraction, phase-margin range, "
+            f"largest Ms).")
+    rows = tuple(_robust_row(name, entry) for name, entry in robust.items())
+    return Section("Robustness over the rig's uncertainty", (text,),
+                   (Table("Monte Carlo of the twin step", ("design", "holds", "settling p50 / p90",
+                                                           "overshoot p50 / p90", "linear: stable",
+                                                           "linear: phase margin", "linear: max Ms",
+                                                           "most sensitive"), rows),))
+
+
 def _reproduction_section(data, figures):
     if data["reproduction"] is None:
         return None
@@ -325,6 +367,6 @@ def report_sections(result):
     """The report's sections, in reading order."""
     figures = {name: Figure(name, caption, png) for name, (caption, png) in result.figures.items()}
     builders = (_lab_section, _rig_section, _identification_section, _design_section, _discrete_section, _twin_section,
-                _reproduction_section)
+                _robust_section, _reproduction_section)
     sections = (build(result.data, figures) for build in builders)
     return [section for section in sections if section is not None]

@@ -20,7 +20,14 @@ import numpy as np
 from maglab.errors import MaglabError
 from maglab.plant.physics import N_PLANT, plant_parameters
 from maglab.rig.schema import rig_constraints
-from maglab.rig.uncertainty import LOOP_KEYS, LOOP_NOMINALS, RIG_ATTRIBUTES, distribution, key_constraint, rig_value
+from maglab.rig.uncertainty import (
+    LOOP_KEYS,
+    LOOP_NOMINALS,
+    RIG_ATTRIBUTES,
+    distribution,
+    key_constraint,
+    rig_value,
+)
 from maglab.sim.batch import RunOverrides, scenario_noise_rms
 
 OWNER = "Uncertainty"
