@@ -1,6 +1,7 @@
 """``maglab robust``: the JSON record, and bad input as one line with exit status 2."""
 
 import json
+from importlib.resources import files
 
 import pyarrow.parquet as pq
 import pytest
@@ -68,3 +69,16 @@ def test_lab_file_and_scenario_together_is_one_message(capsys, tmp_path):
     lab.write_text('rig = "mcgill-2015"\n')
     assert main(["robust", str(lab), "--scenario", "default"]) == 2
     assert "a lab file or --scenario" in capsys.readouterr().err
+
+
+def test_rig_file_with_a_non_physical_uncertainty_is_one_message(capsys, tmp_path):
+    """The rig file's own table is checked when the rig loads: a mass that can reach zero is never simulated."""
+    rig = tmp_path / "rig.toml"
+    text = (files("maglab.rig") / "data" / "mcgill-2015.toml").read_text()
+    rig.write_text(text.replace('"ball.mass_kg" = { percent = 5 }', '"ball.mass_kg" = { percent = [-100, 5] }'))
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_text(f'[scenario]\nname = "s"\nrig = "{rig}"\nduration_s = 0.1\n[controller]\ndesign = "pd"\n')
+    status = main(["robust", "--scenario", str(scenario), "--samples", "5", "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and not (tmp_path / "out").exists()
+    assert "The 'uncertainty.ball.mass_kg' distribution of Rig reaches 0 (nominal 0.01085 -100 % .. +5 %)" in err
