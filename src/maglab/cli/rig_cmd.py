@@ -33,6 +33,10 @@ def _render(summary):
         sensor = summary["sensor"]
         lines.append(f"  sensor      {sensor['kind']}, {len(sensor['slopes_V_per_m'])} zones, "
                      f"bandwidth {sensor['bandwidth_Hz']:g} Hz")
+    if summary["uncertainty"]:
+        lines.append("  uncertainty (maglab robust)")
+        lines.extend(f"    {key}: " + ", ".join(f"{kind} {value}" for kind, value in spec.items())
+                     for key, spec in summary["uncertainty"].items())
     if summary["sources"]:
         lines.append("  sources")
         lines.extend(f"    {key}: {text}" for key, text in summary["sources"].items())

@@ -1,4 +1,4 @@
-"""A rig as JSON-ready plain data (both magnet parameterizations, driver, sensor, sources)."""
+"""A rig as JSON-ready plain data (both magnet parameterizations, driver, sensor, uncertainty, sources)."""
 
 from dataclasses import asdict
 
@@ -23,5 +23,6 @@ def rig_summary(rig):
         "z0_m": rig.z0_m,
         "sample_period_s": rig.sample_period_s,
         "sensor": asdict(rig.sensor) if rig.sensor is not None else None,
+        "uncertainty": rig.uncertainty,
         "sources": rig.sources,
     }
