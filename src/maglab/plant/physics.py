@@ -78,7 +78,7 @@ def plant_parameters(rig):
     return q
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def magnet_force_N(i, z, q):
     """Upward magnetic force F(i, z) (N) of the law in ``q``."""
     law = int(q[Q_LAW])
@@ -92,7 +92,7 @@ def magnet_force_N(i, z, q):
     return _polynomial_force(i, z, q[Q_M1], q[Q_M2], q[Q_M3], q[Q_M4])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def coil_inductance_H(z, q):
     """Coil inductance L(z) (H)."""
     law = int(q[Q_LAW])
@@ -103,7 +103,7 @@ def coil_inductance_H(z, q):
     return q[Q_M0]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def coil_dinductance_dz(z, q):
     """dL/dz (H/m): only the reluctance and exponential laws' coils depend on the gap."""
     law = int(q[Q_LAW])
@@ -114,7 +114,7 @@ def coil_dinductance_dz(z, q):
     return 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def current_loop_rate_per_s(z, q):
     """1/tau (1/s) of the current driver's loop at gap ``z`` (m): 2 pi f_d, or (P2/P1) exp(z/P2)."""
     if int(q[Q_LAG]) == 1:
@@ -137,13 +137,13 @@ def driver_command(u_V, extra, q):
     return out, raw != out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def held_at_stop(z, v, a, z_max_m):
     """The one stop rule: True when the ball rests on a stop and the net force presses it there."""
     return (z <= 0.0 and v <= 0.0 and a <= 0.0) or (z >= z_max_m and v >= 0.0 and a >= 0.0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def plant_rates(z, v, i, out, force_N, mass_kg, q, constrained):
     """(dz/dt, dv/dt, di/dt) at gap ``z`` (m), velocity ``v`` (m/s), current ``i`` (A) for driver output ``out``
     (V or A), an external downward force ``force_N`` (N) on the moving mass ``mass_kg`` (kg); with ``constrained``

@@ -14,7 +14,8 @@ scenario's entries below. With a static current driver the current state ``x[2]`
 sample (the force uses the command itself between samples).
 
 Speed without changing a result: the RK4 stages carry the state in scalars (:func:`rates`), the ripple's sine is
-skipped when its amplitude is 0, and the compiled functions use NumPy's error model (no zero-divisor check before
+skipped when its amplitude is 0, the physics and sensor blocks are inlined into the loop (``inline="always"``),
+and the compiled functions use NumPy's error model (no zero-divisor check before
 each division: IEEE results, inputs are validated before a run); no fastmath, so every operation rounds as written.
 """
 

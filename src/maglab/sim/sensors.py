@@ -31,7 +31,7 @@ class CurveArrays:
         return cls(np.zeros(0), np.ones(1), np.zeros(1))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def curve_output(z_m, breakpoints_m, slopes, intercepts):
     """Sensor output at gap ``z_m`` on a piecewise-linear curve (zone k between breakpoints k-1 and k)."""
     k = 0
@@ -40,7 +40,7 @@ def curve_output(z_m, breakpoints_m, slopes, intercepts):
     return slopes[k] * z_m + intercepts[k]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def curve_gap_m(y, breakpoints_m, slopes, intercepts):
     """Inverse calibration: the gap (m) whose output is ``y``; the end zones extrapolate linearly."""
     increasing = slopes[0] > 0.0
@@ -53,7 +53,7 @@ def curve_gap_m(y, breakpoints_m, slopes, intercepts):
     return (y - intercepts[k]) / slopes[k]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def quantize(x, low, high, bits):
     """Clip ``x`` to [low, high] and round it to the nearest of 2**bits levels spanning the range
     (bits = 0: clip only). Returns (value, clipped) where clipped is True if x was outside the range."""
