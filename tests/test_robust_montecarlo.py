@@ -18,7 +18,7 @@ ZERO_SPREAD = {"ball.mass_kg": {"normal_sigma": 0.0}, "coil.resistance_ohm": {"u
                "loop.delay_samples": {"uniform": [0.0, 0.0]}}
 
 
-@pytest.mark.parametrize("scenario", ["default-1khz", "disturbances"])
+@pytest.mark.parametrize("scenario", ["default-1khz", "disturbances", "lift-off"])
 def test_zero_spread_equals_the_nominal_twin_run(scenario):
     setup = prepare(load_scenario(scenario))
     result = monte_carlo(setup, uncertainty_from_table(ZERO_SPREAD, setup), 6, seed=3, linear_runs=0)
@@ -26,11 +26,11 @@ def test_zero_spread_equals_the_nominal_twin_run(scenario):
     nominal = np.array([float(m.levitated and m.hit_stop is None), float(m.levitated), m.settling_time_2pct_s,
                         m.overshoot_pct, m.static_error_m, m.peak_coil_voltage_V, m.final_gap_m], dtype=float)
     for row in result.metrics:
-        np.testing.assert_allclose(row, nominal, rtol=1e-12, atol=1e-15, equal_nan=True)
+        np.testing.assert_array_equal(row, nominal)   # exactly: NaN where simulate() has None
     data = result.to_dict()
     assert data["runs"] == 6 and data["hold_fraction"] == 1.0
     if m.settling_time_2pct_s is not None:
-        assert data["settling_time_s"]["p99"] == pytest.approx(m.settling_time_2pct_s, rel=1e-12)
+        assert data["settling_time_s"]["p99"] == m.settling_time_2pct_s
     assert all(s["rank_correlation_settling"] is None for s in data["sensitivity"])
 
 

@@ -17,9 +17,6 @@ from maglab.sim.sensors import curve_gap_m, curve_output
 from maglab.sim.setup import prepare
 from maglab.sim.simulator import simulate
 
-TOL = 1e-12
-
-
 def _heig_scenario():
     return scenario_from_dict({
         "scenario": {"name": "heig-pd", "rig": "heig-vd-2008", "duration_s": 0.6, "seed": 3},
@@ -33,7 +30,7 @@ def _assert_row_matches(row, metrics):
                 metrics.settling_time_2pct_s, metrics.overshoot_pct, metrics.static_error_m,
                 metrics.peak_coil_voltage_V, metrics.final_gap_m]
     expected = np.array([np.nan if v is None else v for v in expected], float)
-    np.testing.assert_allclose(row, expected, rtol=TOL, atol=1e-15, equal_nan=True)
+    np.testing.assert_array_equal(row, expected)   # bit for bit (the final-gap mean in NumPy's summation order)
 
 
 @pytest.mark.parametrize("scenario", ["default-1khz", "default", "lift-off", "disturbances", "coaxial-lasers"])

@@ -177,11 +177,37 @@ def _run_one(x, reference_m, force_N, mass_kg, mass_delta_kg, noise, p, dig, bp,
 
 
 @njit(cache=True, error_model="numpy")
+def _numpy_sum(a, start, n):
+    """``a[start:start + n].sum()`` in NumPy's pairwise order (8 partial sums in blocks of up to 128 values,
+    halves beyond: numpy's ``pairwise_sum``), so a mean here equals ``np.mean`` of the twin's record bit for bit."""
+    if n < 8:
+        total = 0.0
+        for k in range(start, start + n):
+            total += a[k]
+        return total
+    if n <= 128:
+        partial = a[start:start + 8].copy()
+        k = 8
+        while k < n - n % 8:
+            for j in range(8):
+                partial[j] += a[start + k + j]
+            k += 8
+        total = ((partial[0] + partial[1]) + (partial[2] + partial[3])) + \
+            ((partial[4] + partial[5]) + (partial[6] + partial[7]))
+        for rest in range(k, n):
+            total += a[start + rest]
+        return total
+    half = n // 2
+    half -= half % 8
+    return _numpy_sum(a, start, half) + _numpy_sum(a, start + half, n - half)
+
+
+@njit(cache=True, error_model="numpy")
 def _run_metrics(z, drive, contact, reference_end_m, period_s, step_time_s, step_m, step_valid, n_final, voltage,
                  row):
     """The metrics of one run into ``row`` (definitions of :mod:`maglab.sim.metrics`, 2 % band)."""
     n = z.size
-    final = np.mean(z[n - n_final:])
+    final = _numpy_sum(z, n - n_final, n_final) / n_final
     first_flight = -1
     for k in range(n):
         if contact[k] == 0:
