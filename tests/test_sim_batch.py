@@ -17,6 +17,7 @@ from maglab.sim.sensors import curve_gap_m, curve_output
 from maglab.sim.setup import prepare
 from maglab.sim.simulator import simulate
 
+
 def _heig_scenario():
     return scenario_from_dict({
         "scenario": {"name": "heig-pd", "rig": "heig-vd-2008", "duration_s": 0.6, "seed": 3},
