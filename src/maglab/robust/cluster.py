@@ -48,17 +48,31 @@ class DaskRunner:
         return np.concatenate(results) if results else np.zeros((0, B.N_METRICS))
 
 
+def _local_cluster(workers):
+    """A LocalCluster of ``workers`` single-threaded processes. WORKER_ENV is set before the processes are spawned
+    (a spawned worker imports numba before a Nanny's ``env`` applies), through Dask's pre-spawn environment, which
+    writes it into this process's environment too: the values it had are put back once the workers run (numba
+    refuses a changed NUMBA_NUM_THREADS here once its threads are up)."""
+    saved = {key: os.environ.get(key) for key in WORKER_ENV}
+    environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENV}
+    try:
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+            return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
 def connect(address, workers=None, timeout_s=CONNECT_TIMEOUT_S):
     """A Dask ``(client, cluster)``: ``address`` "local" starts an in-process LocalCluster of ``workers``
     single-threaded worker processes (default: the machine's cores; one Dask thread and one numba thread each,
     so N workers use N cores); any other address is a running scheduler (``tcp://host:8786``) reached within
     ``timeout_s`` seconds, cluster None. Close both when done (:func:`close`)."""
     if address == LOCAL:
-        count = workers or os.cpu_count() or 1
-        # Set before the worker processes start (a spawned worker imports numba before a Nanny's env applies).
-        environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENV}
-        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
-            cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = _local_cluster(workers or os.cpu_count() or 1)
         return Client(cluster), cluster
     try:
         return Client(address, timeout=f"{timeout_s}s"), None
