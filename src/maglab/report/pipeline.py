@@ -1,4 +1,5 @@
-"""The main job, computed: identify, linearize, design, analyse, discretize, simulate and compare.
+"""The main job, computed: identify, linearize, design, analyse, discretize, simulate, sample the rig's
+uncertainty and compare.
 
 :func:`run_report` returns a :class:`ReportResult` (plain data for ``report.json`` plus the figures); the
 rendering lives in :mod:`maglab.report.render`. Everything is computed with the library's public functions, so
@@ -23,6 +24,7 @@ from maglab.report import figures
 from maglab.report.bound import ratios_to_bound, report_bound
 from maglab.report.designs import BAND, report_designs
 from maglab.report.reproduce import reproduction_rows
+from maglab.report.robust import robust_runs
 from maglab.report.twin import (
     controller_expression,
     disturbance_force_N,
@@ -155,6 +157,8 @@ def run_report(lab=None, progress=lambda message: None, reproduce=True):
                  for name, kinds in runs.items()}
     bound, bound_figs = report_bound(rig, lab.step_m, lab.specs.settling_band, progress)
     bound["ratio_to_bound"] = ratios_to_bound(bound, twin_step)
+    durations = {name: kinds["step"]["scenario"]["duration_s"] for name, kinds in scenarios.items()}
+    robust = robust_runs(rig, designs, durations, lab.step_m, lab.seed, progress)
     reproduction = None
     if reproduce:
         progress("reproduce the sources' numbers")
@@ -197,6 +201,7 @@ def run_report(lab=None, progress=lambda message: None, reproduce=True):
         "twin_step": twin_step,
         "bound": bound,
         "scenarios": scenarios,
+        "robust": robust,
         "reproduction": reproduction,
     }
     rig_toml = ("# The rig maglab report ran on: the rig file with the lab's measurements merged in.\n"
