@@ -229,6 +229,7 @@ root_triples = st.lists(st.tuples(st.booleans(), st.floats(0.5, 400.0), st.float
 
 @settings(max_examples=40, deadline=None)
 @example(poles=[(True, 50.0, 30.0), (True, 50.0, 30.0)], zeros=[(False, 5.0, 1.0)], gain=3.0, fine=True)
+@example(poles=[(False, 1.125, 1.0), (False, 1.125, 1.0)], zeros=[(False, 1.0, 1.0)], gain=1.0, fine=False)
 @given(poles=root_triples, zeros=root_triples, gain=st.floats(-100.0, 100.0).filter(lambda g: abs(g) > 0.01),
        fine=st.booleans())
 def test_tustin_is_the_bilinear_substitution_for_random_controllers(poles, zeros, gain, fine):
@@ -244,7 +245,12 @@ def test_tustin_is_the_bilinear_substitution_for_random_controllers(poles, zeros
     assert np.allclose(deq.response(zz), expected, rtol=1e-7, atol=0)
     assert all(sec.order in (1, 2) for sec in deq.sections)
     assert deq.order <= len(p)  # equal pole-zero pairs cancel
-    # matched: the poles are exactly e^{pT}
+    # matched: the poles are exactly e^{pT}, compared as the sections' denominator polynomial (a repeated pole's
+    # roots, recomputed from the polynomial, split by sqrt(eps): 1.5e-8 for a double pole at 0.998)
     matched = quiet_discretize(controller, T, "matched", sections=fine)
     if matched.order == len(p):
-        assert np.allclose(np.sort_complex(matched.poles()), np.sort_complex(np.exp(np.array(p) * T)), rtol=1e-9)
+        denominator = np.array([1.0])
+        for sec in matched.sections:
+            denominator = np.polymul(denominator, np.array(sec.a[:sec.order + 1]))
+        expected_den = np.real(np.poly(np.exp(np.array(p) * T)))
+        assert np.allclose(denominator, expected_den, rtol=1e-9, atol=1e-12)
