@@ -85,7 +85,8 @@ def test_report_html_is_self_contained_with_every_figure(report_dir):
     html = (report_dir / "report.html").read_text(encoding="utf-8")
     parser = _parse(html)
     figures = sorted(p.stem for p in (report_dir / "figures").glob("*.png"))
-    assert figures == ["bode_controllers", "bound", "nyquist", "step_linear", "twin_disturbance", "twin_step"]
+    assert figures == ["bode_controllers", "bound", "nyquist", "step_linear", "tracking", "twin_disturbance",
+                       "twin_step"]
     assert len(parser.images) == len(figures)
     for src in parser.images:
         assert src.startswith("data:image/png;base64,")
@@ -197,6 +198,22 @@ def test_report_robustness_is_maglab_robust_on_the_same_scenario(report_dir, cap
     assert reference["hold_fraction"] < data["robust"]["PD"]["hold_fraction"]   # PM < 0 at 10 ms (thesis J21)
     html = (report_dir / "report.html").read_text()
     assert "Robustness over the rig&#x27;s uncertainty" in html or "Robustness over the rig's uncertainty" in html
+
+
+def test_report_tracks_the_planned_move_with_every_design_within_1_5x_of_the_bound(report_dir):
+    """report.json's tracking: every design's loop with the planned move fed forward (maglab.judge.trajectory_step
+    on the same plan), each slower than the bound and, on the McGill twin at 10 ms, within 1.5x of it."""
+    data = json.loads((report_dir / "report.json").read_text())
+    tracking, minimum = data["tracking"], data["bound"]["minimum_time_s"]
+    assert tracking["reason"] is None and set(tracking["designs"]) == set(data["designs"])
+    assert minimum < tracking["move_time_s"] < 1.5 * minimum   # the plan keeps 20 % of the range for the loop
+    for name, entry in tracking["designs"].items():
+        assert entry["levitated"] and entry["reason"] is None, name
+        assert minimum < entry["settling_time_s"] <= 1.5 * minimum, name
+        assert entry["ratio_to_bound"] == pytest.approx(entry["settling_time_s"] / minimum, rel=1e-12)
+        assert entry["overshoot_pct"] <= 2.0 and entry["peak_coil_voltage_V"] <= 24.0 + 1e-9, name
+    text = " ".join(_parse((report_dir / "report.html").read_text(encoding="utf-8")).text)
+    assert "Two degrees of freedom: the planned move fed forward" in text
 
 
 def test_report_runs_on_a_current_driven_rig_without_sensor_calibration():

@@ -67,6 +67,11 @@ def test_report_has_the_rigs_own_minimum_time_bound_below_every_design(reports, 
         if step["settling_time_s"] is not None:
             assert step["settling_time_s"] > bound["minimum_time_s"], design
             assert bound["ratio_to_bound"][design] > 1.0
+    tracking = data["tracking"]
+    assert tracking["reason"] is None
+    for design, entry in tracking["designs"].items():
+        if entry["settling_time_s"] is not None:
+            assert entry["settling_time_s"] > bound["minimum_time_s"], design
 
 
 @pytest.mark.parametrize("name", NAMES)

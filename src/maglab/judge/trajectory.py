@@ -47,13 +47,14 @@ class TrajectoryController:
         return min(max(u, self.low_V), self.high_V)
 
 
-def trajectory_step(loop, design, *, input_fraction=0.8, trajectory_band=TRAJECTORY_BAND):
+def trajectory_step(loop, design, *, input_fraction=0.8, trajectory_band=TRAJECTORY_BAND, trajectory=None):
     """Step metrics (as :func:`maglab.judge.twin_step`) of ``design``'s loop tracking the move of
     :func:`~maglab.bound.trajectory.reference_trajectory` on the twin of ``loop`` (a :class:`TwinLoop`).
 
     ``input_fraction``: the share of the driver's range the move may use (the rest is the feedback's);
     ``trajectory_band``: the band (fraction of the step) the planned move reaches and holds, tighter than the
-    2 % settling band so that the plan ends at the target rather than anywhere in the band.
+    2 % settling band so that the plan ends at the target rather than anywhere in the band; ``trajectory``: a
+    :func:`planned_move` of ``loop`` already computed (then the other two are not used).
 
     Returns
     -------
@@ -61,10 +62,8 @@ def trajectory_step(loop, design, *, input_fraction=0.8, trajectory_band=TRAJECT
         :func:`~maglab.judge.twin_step`'s keys, plus ``move_time_s`` (the planned move's bound) and ``trajectory``.
     """
     rig, period = loop.rig, loop.sample_period_s
-    trajectory = reference_trajectory(rig, loop.step_m, period_s=period, input_fraction=input_fraction,
-                                      band=trajectory_band,
-                                      z0_m=loop.gap_m, sensor_bandwidth_Hz=_sensor_bandwidth_Hz(loop),
-                                      delay_samples=loop.delay_samples)
+    if trajectory is None:
+        trajectory = planned_move(loop, input_fraction, trajectory_band)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SamplingRuleWarning)
         deq = discretize(design.controller, period, method="tustin")
@@ -74,6 +73,14 @@ def trajectory_step(loop, design, *, input_fraction=0.8, trajectory_band=TRAJECT
     controller = TrajectoryController(trajectory, deq, u0, (u0 + low, u0 + high))
     step = judged_metrics(loop, simulate_nonlinear(scenario, controller, rig=rig))
     return step | {"move_time_s": trajectory.move_time_s, "trajectory": trajectory}
+
+
+def planned_move(loop, input_fraction=0.8, trajectory_band=TRAJECTORY_BAND):
+    """The :func:`~maglab.bound.trajectory.reference_trajectory` of ``loop``'s step (its rig, gap, period, sensor
+    lag and delay) with ``input_fraction`` of the driver's range, held to ``trajectory_band``."""
+    return reference_trajectory(loop.rig, loop.step_m, period_s=loop.sample_period_s, input_fraction=input_fraction,
+                                band=trajectory_band, z0_m=loop.gap_m, sensor_bandwidth_Hz=_sensor_bandwidth_Hz(loop),
+                                delay_samples=loop.delay_samples)
 
 
 def _sensor_bandwidth_Hz(loop):

@@ -25,6 +25,7 @@ from maglab.report.bound import ratios_to_bound, report_bound
 from maglab.report.designs import BAND, report_designs
 from maglab.report.reproduce import reproduction_rows
 from maglab.report.robust import robust_runs
+from maglab.report.tracking import report_tracking
 from maglab.report.twin import (
     controller_expression,
     disturbance_force_N,
@@ -157,6 +158,7 @@ def run_report(lab=None, progress=lambda message: None, reproduce=True):
                  for name, kinds in runs.items()}
     bound, bound_figs = report_bound(rig, lab.step_m, lab.specs.settling_band, progress)
     bound["ratio_to_bound"] = ratios_to_bound(bound, twin_step)
+    tracking, tracking_figs = report_tracking(rig, designs, lab.step_m, bound["minimum_time_s"], progress)
     durations = {name: kinds["step"]["scenario"]["duration_s"] for name, kinds in scenarios.items()}
     robust = robust_runs(rig, designs, durations, lab.step_m, lab.seed, progress)
     reproduction = None
@@ -175,7 +177,7 @@ def run_report(lab=None, progress=lambda message: None, reproduce=True):
                       figures.twin_png(runs, "step", reference=(step_time_s, rig.z0_m, lab.step_m))),
         "twin_disturbance": (f"Digital twin: {force_N * 1e3:.3g} mN force step (10 % of the ball's weight)",
                              figures.twin_png(runs, "disturbance")),
-    } | bound_figs
+    } | bound_figs | tracking_figs
     data = {
         "lab_source": lab.source,
         "lab": lab.to_dict(),
@@ -200,6 +202,7 @@ def run_report(lab=None, progress=lambda message: None, reproduce=True):
                         for kind, run in kinds.items()} for name, kinds in runs.items()},
         "twin_step": twin_step,
         "bound": bound,
+        "tracking": tracking,
         "scenarios": scenarios,
         "robust": robust,
         "reproduction": reproduction,

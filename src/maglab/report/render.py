@@ -311,6 +311,35 @@ def _twin_section(data, figures):
                    tuple(figures[name] for name in ("twin_step", "twin_disturbance", "bound") if name in figures))
 
 
+def _tracking_section(data, figures):
+    tracking, bound = data["tracking"], data["bound"]
+    step_mm = data["settings"]["step_m"] * 1e3
+    if tracking["reason"] is not None:
+        return Section("Two degrees of freedom", (Warn(f"No planned move on this rig: {tracking['reason']}"),), ())
+    rows = tuple((n, fmt(t["settling_time_s"], scale=1e3, unit=" ms") if t["reason"] is None else
+                  Warn("n/a: " + t["reason"]), fmt(t["ratio_to_bound"], 3, unit=" x"),
+                  fmt(t["overshoot_pct"], unit=" %"), fmt(t["steady_state_error"], scale=100.0, unit=" %"),
+                  fmt(t["peak_coil_voltage_V"], unit=" V"), _poor(fmt(t["levitated"]), t["levitated"] is False))
+                 for n, t in tracking["designs"].items())
+    text = (f"The same loops, each tracking one planned move of the {step_mm:g} mm step fed forward: the rig's "
+            f"minimum-time move with {tracking['input_fraction']:g} of the driver's range around the operating "
+            f"point (the rest left to the feedback), {fmt(tracking['move_time_s'], scale=1e3, unit=' ms')} into a "
+            "0.2 % band, applied per sample with the design's controller correcting the difference between the "
+            "planned and the measured gap (maglab track, docs/bound.md). The feedforward adds no loop: each "
+            "design keeps its sampled margins, and a fast step on the nominal twin says nothing about them (a loop "
+            "with poor margins tracks the plan too; see the sampled-loop verdicts and the robustness section). Twin of maglab.judge.TwinLoop (the rig's sensor, 16-bit ADC and "
+            "DAC, the driver's limits); settling in the 2 % band from the step; static error against the "
+            "commanded gap after the run"
+            + ("" if bound["minimum_time_s"] is None else
+               f"; x bound against the {bound['minimum_time_s'] * 1e3:.4g} ms minimum-time bound") + ".")
+    return Section("Two degrees of freedom: the planned move fed forward", (text,),
+                   (Table(f"{step_mm:g} mm step, planned move fed forward", ("design", "settling (twin)",
+                                                                           "x bound", "overshoot", "static error",
+                                                                           "peak coil voltage", "levitated"),
+                          rows),),
+                   tuple(figures[name] for name in ("tracking",) if name in figures))
+
+
 def _bound_text(bound):
     """The minimum-time bound in one paragraph (or why the report has none)."""
     if bound["minimum_time_s"] is None:
@@ -381,6 +410,6 @@ def report_sections(result):
     """The report's sections, in reading order."""
     figures = {name: Figure(name, caption, png) for name, (caption, png) in result.figures.items()}
     builders = (_lab_section, _rig_section, _identification_section, _design_section, _discrete_section, _twin_section,
-                _robust_section, _reproduction_section)
+                _tracking_section, _robust_section, _reproduction_section)
     sections = (build(result.data, figures) for build in builders)
     return [section for section in sections if section is not None]
