@@ -62,6 +62,19 @@ def _real_time(pid):
         pass
 
 
+def _required_tool(*names):
+    """The path of the first of ``names`` on PATH. Missing: a failure under CI (.ci/run installs them), else a skip
+    that names the Debian packages."""
+    found = next((path for path in map(shutil.which, names) if path), None)
+    if found is None:
+        message = (f"{' or '.join(names)} is not installed (Debian: apt-get install gcc libc6-dev gcc-avr avr-libc; "
+                   ".ci/run installs them)")
+        if os.environ.get("CI"):
+            pytest.fail(message)
+        pytest.skip(message)
+    return found
+
+
 def _write(folder, design):
     for name, text in sources(design).items():
         (folder / name).write_text(text)
@@ -70,9 +83,7 @@ def _write(folder, design):
 @pytest.fixture(scope="module")
 def rig(tmp_path_factory):
     """The plan, the compiled host firmware and one emulator per mode (spawned together: their imports overlap)."""
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler (cc or gcc) on this machine: the firmware cannot be built for it")
+    compiler = _required_tool("cc", "gcc")
     plan = _plan()
     folder = tmp_path_factory.mktemp("firmware")
     _write(folder, FirmwareDesign.from_plan(plan))
@@ -199,8 +210,7 @@ def test_pty_mcu_holds_the_ball_then_goes_coil_off_when_the_host_is_silent(rig, 
 
 
 def test_the_same_firmware_cross_compiles_for_the_atmega328p(tmp_path):
-    if shutil.which("avr-gcc") is None:
-        pytest.skip("avr-gcc is not installed (Debian: apt-get install gcc-avr avr-libc; .ci/run installs it)")
+    _required_tool("avr-gcc")
     _write(tmp_path, FirmwareDesign.from_plan(_plan()))
     built = subprocess.run(compile_command(tmp_path, "avr"), check=False, capture_output=True, text=True)
     assert built.returncode == 0, built.stderr
@@ -220,9 +230,7 @@ def _mcu_sample(decoder, master_fd, timeout_s=5.0):
 
 def test_the_firmware_rejects_every_damaged_old_or_stale_frame(tmp_path):
     """The C side of the framing and the sequence rules, no real time: the test plays the twin over UDP."""
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler (cc or gcc) on this machine: the firmware cannot be built for it")
+    compiler = _required_tool("cc", "gcc")
     plan = _plan()
     _write(tmp_path, FirmwareDesign.from_plan(plan, timeout_s=30.0))   # no host-silence latch during the test
     subprocess.run(compile_command(tmp_path, "host", compiler), check=True, capture_output=True)

@@ -3,6 +3,7 @@ design's sampled loop correcting it. On the McGill twin at its 10 ms and on a ri
 at 1 ms), the 2-DOF step is never faster than the rig's minimum-time bound, lands within 1.5x of it, and the
 feedback loop keeps the margins it was designed with."""
 
+import functools
 import json
 
 import numpy as np
@@ -21,13 +22,18 @@ from tests.conftest import RIGS_DIR
 STEP_M = 0.001
 
 
-@pytest.fixture(scope="module", params=["mcgill-2015", "inteco-mls"])
-def case(request):
+@functools.cache
+def _case(name):
     """(rig, TrackedStep, the rig's bound): Method B with integral action designed on the sampled loop at the
     rig's period (PM >= 35 deg, Ms <= 6 dB), the planned move with 0.8 of the driver's range."""
-    rig = load_rig(request.param if request.param == "mcgill-2015" else RIGS_DIR / f"{request.param}.toml")
-    tracked = track_step(rig, STEP_M, sensor_bandwidth_Hz=100.0 if request.param == "mcgill-2015" else None)
+    rig = load_rig(name if name == "mcgill-2015" else RIGS_DIR / f"{name}.toml")
+    tracked = track_step(rig, STEP_M, sensor_bandwidth_Hz=100.0 if name == "mcgill-2015" else None)
     return rig, tracked, minimum_time_bound(rig, STEP_M)
+
+
+@pytest.fixture(params=["mcgill-2015", "inteco-mls"])
+def case(request):
+    return _case(request.param)
 
 
 def test_the_2dof_step_is_within_1_5x_of_the_bound_and_never_below_it(case):
@@ -60,10 +66,9 @@ def test_the_command_stays_inside_the_driver_range(case):
     assert np.all(u >= u0 + low - 1e-9) and np.all(u <= u0 + high + 1e-9)
 
 
-def test_maglab_track_prints_the_same_step_and_writes_its_plot(case, capsys, tmp_path):
-    rig, tracked, _ = case
-    if rig.name != "inteco-mls":
-        pytest.skip("one CLI run is enough (the INTECO rig, not bundled)")
+def test_maglab_track_prints_the_same_step_and_writes_its_plot(capsys, tmp_path):
+    """One CLI run, on the INTECO rig (not bundled): the same numbers as the library's track_step."""
+    _, tracked, _ = _case("inteco-mls")
     plot = tmp_path / "track.png"
     assert main(["track", "--rig", str(RIGS_DIR / "inteco-mls.toml"), "--json", "--plot", str(plot)]) == 0
     printed = json.loads(capsys.readouterr().out)
