@@ -22,23 +22,38 @@ OWNER = "the reference trajectory"
 
 @dataclass(frozen=True)
 class ReferenceTrajectory:
-    """A feasible move, per sample of ``period_s`` from the move's start (SI units).
+    """A feasible move, per sample of ``period_s`` from the move's start (SI units): ``bound`` is the minimum-time
+    bound of the shrunk rig the move comes from (its input per sample, start, target and time).
 
     ``input_V[k]``: the driver input (V, absolute) held over sample k; ``measured_gap_m[k]``: the gap the sensor
     chain reads at sample k along the move (the true gap through the sensor's first-order lag and delay); after
-    the last sample the input stays at ``final_input_V`` and the reading at ``target_m``. ``bound`` is the
-    minimum-time bound of the shrunk rig the move comes from.
+    the last sample the input stays at ``final_input_V`` and the reading at ``target_m``.
     """
 
-    period_s: float
-    input_V: np.ndarray
-    measured_gap_m: np.ndarray
-    z0_m: float
-    target_m: float
-    final_input_V: float
-    move_time_s: float
-    input_fraction: float
     bound: object
+    measured_gap_m: np.ndarray
+    final_input_V: float
+    input_fraction: float
+
+    @property
+    def period_s(self):
+        return self.bound.period_s
+
+    @property
+    def input_V(self):
+        return self.bound.input_V
+
+    @property
+    def z0_m(self):
+        return self.bound.z0_m
+
+    @property
+    def target_m(self):
+        return self.bound.target_m
+
+    @property
+    def move_time_s(self):
+        return self.bound.minimum_time_s
 
     def at(self, k):
         """(driver input V, measured gap m) at sample ``k`` of the move (k < 0: before it)."""
@@ -123,6 +138,5 @@ def reference_trajectory(rig, step_m, *, period_s=None, input_fraction=0.8, band
     lagged = _lagged_at_samples(bound.t_s, bound.z_m, period, n + delay, sensor_bandwidth_Hz)
     measured = np.concatenate([np.full(delay, z0), lagged])[:n]
     final_input = float(rig.driver.input_for(bound.driver_output[-1]))
-    return ReferenceTrajectory(period_s=period, input_V=bound.input_V, measured_gap_m=measured, z0_m=z0,
-                               target_m=bound.target_m, final_input_V=final_input,
-                               move_time_s=bound.minimum_time_s, input_fraction=fraction, bound=bound)
+    return ReferenceTrajectory(bound=bound, measured_gap_m=measured, final_input_V=final_input,
+                               input_fraction=fraction)

@@ -33,7 +33,8 @@ def _render(result):
         f"planned move: {result['input_fraction']:g} of the driver range, {_ms(result['planned_move']['move_time_s'])} "
         "into its band (0.2 %)",
         f"twin, move fed forward: settling {_ms(tracked['settling_time_s'])} (2 % band), overshoot "
-        f"{_pct(tracked['overshoot_pct'])}, peak coil {tracked['peak_coil_voltage_V'] or 0:.3g} V",
+        f"{_pct(tracked['overshoot_pct'])}, peak coil voltage "
+        + ("- (current driver)" if tracked["peak_coil_voltage_V"] is None else f"{tracked['peak_coil_voltage_V']:.3g} V"),
         f"twin, loop alone:       settling {_ms(alone['settling_time_s'])}, overshoot {_pct(alone['overshoot_pct'])}",
         f"minimum-time bound: {_ms(result['bound_minimum_time_s'])}; fed forward = "
         + ("-" if ratio is None else f"{ratio:.2f} x the bound"),
