@@ -6,8 +6,6 @@ module of maglab selects or changes matplotlib's backend; bytes are made only wh
 
 import io
 
-import matplotlib
-
 FORMATS = ("png", "svg")
 
 
@@ -28,6 +26,8 @@ def figure_bytes(figure, fmt="png", dpi=110):
     bytes
         The file contents.
     """
+    import matplotlib  # loaded already, with the figure; not at import (start-up time of commands that draw nothing)
+
     buffer = io.BytesIO()
     with matplotlib.rc_context({"svg.fonttype": "none"}):   # SVG text stays text (searchable, editable)
         figure.savefig(buffer, format=fmt, bbox_inches="tight", dpi=dpi)

@@ -1,19 +1,22 @@
 """Entry point of the ``maglab`` command: builds the parser from the command modules and maps errors to exit codes."""
 
 import argparse
+import importlib
 import sys
 
 from maglab import __version__
-from maglab.cli import (analyze_cmd, bound_cmd, compare_cmd, design_cmd, designer_cmd, discretize_cmd,
-                        firmware_cmd, identify_cmd, lab_cmd, linearize_cmd, prefilter_cmd, report_cmd, reproduce_cmd,
-                        rig_cmd, robust_cmd, run_cmd, simulate_cmd, track_cmd, tune_cmd)
 from maglab.errors import MaglabError
 
-# Each module exposes register(subparsers); its parsers set a `handler(args) -> int | None` default.
-# In the order of the data flow: the main job, the rig, identification, analysis, design, discretization, twin.
-COMMAND_MODULES = [report_cmd, lab_cmd, reproduce_cmd, rig_cmd, linearize_cmd, identify_cmd, analyze_cmd, design_cmd,
-                   tune_cmd, prefilter_cmd, bound_cmd, track_cmd, discretize_cmd, simulate_cmd, robust_cmd, run_cmd,
-                   firmware_cmd, compare_cmd, designer_cmd]
+# Each command module exposes register(subparsers); its parsers set a `handler(args) -> int | None` default.
+# Command name -> module, in the order of the data flow: the main job, the rig, identification, analysis, design,
+# discretization, twin, hardware. A command line that names its command imports only that module (start-up time).
+COMMANDS = {
+    "report": "report_cmd", "lab": "lab_cmd", "reproduce": "reproduce_cmd", "rig": "rig_cmd",
+    "linearize": "linearize_cmd", "identify": "identify_cmd", "analyze": "analyze_cmd", "design": "design_cmd",
+    "tune": "tune_cmd", "prefilter": "prefilter_cmd", "bound": "bound_cmd", "track": "track_cmd",
+    "discretize": "discretize_cmd", "simulate": "simulate_cmd", "robust": "robust_cmd", "run": "run_cmd",
+    "emulate": "run_cmd", "firmware": "firmware_cmd", "compare": "compare_cmd", "designer": "designer_cmd",
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -55,22 +58,23 @@ def join_expression_values(argv, options):
     return out
 
 
-def build_parser():
-    """The full ``maglab`` argument parser."""
+def build_parser(command=None):
+    """The ``maglab`` argument parser: every command, or only ``command`` (a key of :data:`COMMANDS`)."""
     parser = _Parser(prog="maglab", description="maglab: from a maglev rig's measurements to a running digital "
                      "controller. Start with 'maglab report'; every command has --help and --json.")
     parser.add_argument("--version", action="version", version=f"maglab {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for module in COMMAND_MODULES:
-        module.register(subparsers)
+    modules = [COMMANDS[command]] if command is not None else list(dict.fromkeys(COMMANDS.values()))
+    for module in modules:
+        importlib.import_module(f"maglab.cli.{module}").register(subparsers)
     return parser
 
 
 def main(argv=None):
     """Run ``maglab`` with ``argv`` (default: sys.argv); return the exit status."""
     try:
-        parser = build_parser()
-        argv = sys.argv[1:] if argv is None else argv
+        argv = sys.argv[1:] if argv is None else list(argv)
+        parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
         args = parser.parse_args(join_expression_values(argv, expression_options(parser)))
         handler = getattr(args, "handler", None)
         if handler is None:

@@ -20,7 +20,7 @@ from maglab.design.tune import (MAX_GRID_CANDIDATES, Constraints, InfeasibleSpec
 from maglab.design.tune_families import MethodBStaticErrorFamily, MethodBZeroErrorFamily, PIDFamily
 from maglab.design.tune_report import candidates_csv, pareto_png
 from maglab.errors import DesignError
-from maglab.design.thesis import thesis_plant
+from maglab.design.thesis import thesis_plant_zpk
 
 # family -> (grid defaults as start:step:stop or lists, search bounds, integer parameters)
 DEFAULTS = {
@@ -164,7 +164,7 @@ def _specs(family, defaults, given, need):
 
 
 def _run(args):
-    plant = plant_from_args(args, DesignError) if (args.plant or args.rig) else thesis_plant(6)
+    plant = plant_from_args(args, DesignError) if (args.plant or args.rig) else thesis_plant_zpk(6)
     family = _family(args, plant)
     grid_defaults, bound_defaults, integer = DEFAULTS[args.family]
     given = _parse_params(args.param, family.parameter_names)

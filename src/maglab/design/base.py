@@ -4,16 +4,23 @@ Convention: unity NEGATIVE feedback on the loop ``J = C P`` (``T = J/(1+J)``). T
 DC gain, so maglab's controllers carry the minus sign (Mudry's positive-feedback PD ``Gc`` becomes ``C = -Gc``).
 """
 
-from dataclasses import dataclass, field
+from __future__ import annotations
 
-import control
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from maglab.errors import DesignError
-from maglab.lti import Loop, LoopAnalysis, Zpk, analyze, as_zpk, nyquist_stability
+from maglab.lti.analysis import LoopAnalysis, analyze
+from maglab.lti.loop import Loop
+from maglab.lti.nyquist import nyquist_stability
 from maglab.lti.text import to_expression
-from maglab.lti.zpk import feedback_poles
+from maglab.lti.zpk import Zpk, as_zpk, feedback_poles
 from maglab.validate import check_real
+
+if TYPE_CHECKING:
+    import control
 
 OWNER = "the design"
 # The fastest closed-loop pole a pole-placement designer accepts (rad/s): beyond it the polynomials overflow.
@@ -28,6 +35,8 @@ def polys(sys):
 
 def as_tf(sys, name="plant"):
     """``sys`` (TF, SS, Zpk or a number) as a SISO continuous-time python-control TransferFunction, or raise DesignError naming ``name``."""
+    import control  # here: the batch tuners build on Zpk without loading python-control (start-up time)
+
     if isinstance(sys, (int, float)) and not isinstance(sys, bool):
         sys = control.tf([float(sys)], [1.0])
     if isinstance(sys, Zpk):
@@ -113,6 +122,8 @@ def tf_to_dict(sys, factors=None):
 
     ``factors`` (a Zpk of the same system) gives exact roots where the expanded polynomial would split
     repeated ones."""
+    import control
+
     num, den = polys(sys)
     zeros, poles, gain = (factors.zeros, factors.poles, factors.gain) if factors is not None else zpk_data(sys)
     return {"num": num.tolist(), "den": den.tolist(), "zeros": list(zeros), "poles": list(poles),

@@ -57,8 +57,7 @@ class PlantFactors:
 
 def factor_plant(plant):
     """Split a rational plant into P1 (stable, minimum-phase, with the gain) and P2 (RHP/axis poles and zeros)."""
-    tf = as_tf(plant)
-    p = as_zpk(tf)
+    p = plant if isinstance(plant, Zpk) else as_zpk(as_tf(plant))
     if not p.is_proper:
         raise DesignError(f"The plant is improper (relative degree {p.relative_degree}); Method B needs a proper P(s).")
     rz, rp = _is_rhp(p.zeros), _is_rhp(p.poles)

@@ -28,10 +28,15 @@ J22 = (45.0, 70.0)
 
 def thesis_plant(gap_mm=6):
     """P(s) of eq. 3.61 (``gap_mm=6``) or 3.62 (``gap_mm=4``) as a TransferFunction."""
+    return thesis_plant_zpk(gap_mm).to_tf()
+
+
+def thesis_plant_zpk(gap_mm=6):
+    """P(s) of eq. 3.61 (``gap_mm=6``) or 3.62 (``gap_mm=4``) as a :class:`maglab.lti.Zpk` (the printed poles)."""
     if gap_mm == 6:
-        return zpk([], list(THESIS_POLES_6MM), THESIS_GAIN_6MM).to_tf()
+        return zpk([], list(THESIS_POLES_6MM), THESIS_GAIN_6MM)
     if gap_mm == 4:
-        return zpk([], list(THESIS_POLES_4MM), THESIS_GAIN_4MM).to_tf()
+        return zpk([], list(THESIS_POLES_4MM), THESIS_GAIN_4MM)
     raise DesignError(f"The 'gap_mm' parameter of thesis_plant must be one of 6, 4. Got {gap_mm!r} instead.")
 
 

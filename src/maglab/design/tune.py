@@ -18,7 +18,7 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-import scipy.optimize
+import scipy  # its submodules load on first use (start-up time)
 
 from maglab.design.tune_families import MethodBStaticErrorFamily, MethodBZeroErrorFamily
 from maglab.errors import DesignError

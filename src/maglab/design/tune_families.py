@@ -1,6 +1,6 @@
 """Design families for the batch evaluator and the tuners: parameter vector -> batched loop or controller.
 
-Each family has ``name``, ``parameter_names`` (with units), ``plant`` (python-control TF), ``check(params)``,
+Each family has ``name``, ``parameter_names`` (with units), ``plant`` (as given: a Zpk or a python-control TF), ``check(params)``,
 ``loop_batches(params)`` (for :mod:`maglab.lti.batch`), ``loop(row)`` and ``controller(row)`` (python-control TFs
 of one candidate) and ``to_dict()``.
 
@@ -16,20 +16,28 @@ of one candidate) and ``to_dict()``.
   analysed in batch).
 """
 
-import control
 import numpy as np
 
+from maglab.design.base import as_tf
 from maglab.design.bmethod import bmethod, bmethod_shape, ks_from_loop_dc_gain
 from maglab.errors import DesignError
 from maglab.lti.batch import LoopBatch, poly_mul
+from maglab.lti.zpk import Zpk
 
 _MAX_ORDER = 12
 
 
 def _plant_coefficients(plant):
-    if not isinstance(plant, control.TransferFunction) or plant.ninputs != 1 or plant.noutputs != 1:
-        raise DesignError(f"The 'plant' of a design family must be a SISO control.TransferFunction. Got {plant!r}.")
-    num, den = (np.atleast_1d(np.squeeze(np.asarray(c, dtype=float))) for c in control.tfdata(plant))
+    """(num, den) of a Zpk or a SISO python-control TransferFunction (python-control is not loaded for a Zpk)."""
+    if isinstance(plant, Zpk):
+        num, den = plant.polynomials()
+    else:
+        import control
+
+        if not isinstance(plant, control.TransferFunction) or plant.ninputs != 1 or plant.noutputs != 1:
+            raise DesignError(f"The 'plant' of a design family must be a Zpk or a SISO control.TransferFunction. "
+                              f"Got {plant!r}.")
+        num, den = (np.atleast_1d(np.squeeze(np.asarray(c, dtype=float))) for c in control.tfdata(plant))
     return np.trim_zeros(num, "f"), np.trim_zeros(den, "f")
 
 
@@ -80,17 +88,19 @@ class _FamilyBase:
 
     def _given(self, row):
         (batch,) = self.loop_batches(self.check(np.asarray(row, dtype=float)[None, :]))
+        import control
+
         return control.tf(np.trim_zeros(batch.num[0], "f"), np.trim_zeros(batch.den[0], "f"))
 
     def loop(self, row):
         """The loop J(s) of one candidate (python-control TF)."""
         given = self._given(row)
-        return given if self.specifies == "loop" else given * self.plant
+        return given if self.specifies == "loop" else given * as_tf(self.plant)
 
     def controller(self, row):
         """The controller C(s) of one candidate (python-control TF; C = J/P for loop-shaped families)."""
         given = self._given(row)
-        return given / self.plant if self.specifies == "loop" else given
+        return given / as_tf(self.plant) if self.specifies == "loop" else given
 
 
 def _real_poly(roots):

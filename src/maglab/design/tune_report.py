@@ -4,7 +4,6 @@ import csv
 import io
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from maglab.lti.batch import METRIC_NAMES
 from maglab.plotting import figure_bytes
@@ -29,6 +28,8 @@ def candidates_csv(candidates):
 
 def pareto_png(result):
     """PNG bytes: the Pareto front (settling time in ms vs Cmax in dB), the best design and the Cmax limit."""
+    from matplotlib.figure import Figure  # here: `maglab tune` without --out draws nothing (start-up time)
+
     fig = Figure(figsize=(6.4, 4.2), dpi=110)
     ax = fig.subplots()
     front = result.pareto

@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-import scipy.optimize
+import scipy  # its submodules load on first use (start-up time)
 
 POINTS_PER_DECADE = 200
 

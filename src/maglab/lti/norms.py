@@ -1,7 +1,7 @@
 """System norms: the peak gain (H-infinity / L-infinity) and the H2 norm and "energy" of eq. (1.33)."""
 
 import numpy as np
-import scipy.linalg
+import scipy  # its submodules load on first use (start-up time)
 
 from maglab.lti.grid import frequency_grid_rad_s, refine_maximum, with_point
 from maglab.lti.zpk import as_zpk, to_ss_arrays

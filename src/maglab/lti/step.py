@@ -9,8 +9,7 @@ steady-state error ``1 - y_final``. Band crossings are refined with Brent's meth
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
+import scipy  # its submodules load on first use (start-up time)
 
 from maglab.errors import AnalysisError
 from maglab.lti.norms import _on_axis

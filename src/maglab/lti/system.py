@@ -6,8 +6,6 @@ Besides being finite, a system must have a size that floating point can analyse 
 
 from numbers import Real
 
-import control
-
 from maglab.errors import ExpressionError, MaglabError
 from maglab.lti.expr import parse_expression
 from maglab.lti.size import check_size
@@ -40,8 +38,8 @@ def as_system(value, name):
             system = parse_expression(value)
         except MaglabError as error:
             raise ExpressionError(f"The '{name}' expression is invalid: {error}") from None
-    elif isinstance(value, (Zpk, control.TransferFunction, control.StateSpace)) or (
-            isinstance(value, Real) and not isinstance(value, bool)):
+    elif isinstance(value, Zpk) or (isinstance(value, Real) and not isinstance(value, bool)) \
+            or isinstance(value, _control_systems()):
         try:
             system = as_zpk(value)
         except MaglabError as error:
@@ -51,3 +49,10 @@ def as_system(value, name):
                               f"TransferFunction or StateSpace, or a Zpk. Got {type(value).__name__} instead.")
     check_size(system, f"The '{name}'")
     return system
+
+
+def _control_systems():
+    """python-control's system classes, imported only when a value is neither text, a Zpk nor a number."""
+    import control
+
+    return control.TransferFunction, control.StateSpace

@@ -3,15 +3,15 @@
 Products, quotients and frequency responses are computed on the factors (never on expanded polynomials,
 which lose precision for high-order, high-gain loops: python-control issues 860, 935, 1102). A state-space
 realization, when needed (closed-loop poles, step responses, norms), is a cascade of first- and
-second-order sections in modal form, which stays well conditioned.
+second-order sections in modal form, which stays well conditioned. python-control is imported only where its
+objects are made or read (the API boundary), so the internal algebra loads without it (start-up time).
 """
 
 from dataclasses import dataclass
 from functools import cached_property
 
-import control
 import numpy as np
-import scipy.linalg
+import scipy  # scipy.linalg is loaded on first use (scipy's lazy submodules)
 
 from maglab.errors import AnalysisError
 from maglab.lti.memo import BoundedMemo, zpk_key
@@ -131,14 +131,22 @@ class Zpk:
         sys = _ss_parallel(to_ss_arrays(self), to_ss_arrays(other))
         return zpk_from_ss(*sys)
 
-    def to_tf(self):
-        """python-control TransferFunction (expanded polynomials: for the API boundary only)."""
+    def polynomials(self):
+        """(numerator, denominator) coefficients, highest power first (expanded: for the API boundary only)."""
         num = self.gain * np.real(np.poly(self.zeros)) if len(self.zeros) else np.array([self.gain])
         den = np.real(np.poly(self.poles)) if len(self.poles) else np.array([1.0])
-        return control.tf(num, den)
+        return num, den
+
+    def to_tf(self):
+        """python-control TransferFunction (expanded polynomials: for the API boundary only)."""
+        import control
+
+        return control.tf(*self.polynomials())
 
     def to_ss(self):
         """python-control StateSpace, a cascade realization of well-conditioned sections."""
+        import control
+
         return control.ss(*to_ss_arrays(self))
 
 
@@ -224,6 +232,8 @@ def as_zpk(sys):
         if not np.isfinite(value):
             raise AnalysisError(f"A constant transfer function must be finite. Got {value!r} instead.")
         return Zpk(np.array([], dtype=complex), np.array([], dtype=complex), value)
+    import control
+
     if isinstance(sys, control.TransferFunction):
         _check_siso_continuous(sys)
         num = np.atleast_1d(np.asarray(sys.num[0][0], dtype=float))
