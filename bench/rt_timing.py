@@ -11,7 +11,8 @@ granted); ``--normal`` runs both under SCHED_OTHER without affinity or mlockall.
 Prints, per rate, the Must-show figures against their targets (lateness p99 <= 50 us, missed cycles <= 0.1 %
 after the 100-cycle warm-up), then p99.9, max, execution time, overruns, the scheduling that was in force, the
 loop thread's context switches per cycle (voluntary: it blocked, on its sleep or on the GIL; involuntary: other
-processes preempted it), the machine's load average before and after, the faults the supervisor latched and the
+processes preempted it), the machine's load average before and after, the CPU time the hypervisor took from the
+guest meanwhile (/proc/stat "steal"), the faults the supervisor latched and the
 emulator's and the link's counters; then the whole result as JSON. The logs go to a temporary folder that is
 removed afterwards.
 
@@ -84,11 +85,26 @@ def plain_loop(duration_s, period_s=1e-3, spin_ns=300_000, warmup_cycles=100):
             "late_by_a_period": int(np.sum(w > period_s)), "cycles": int(w.size)}
 
 
+def steal_s():
+    """CPU time the hypervisor took from this guest so far, all CPUs (s): /proc/stat's "steal" column (None when
+    the kernel does not report it)."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def _stolen(before):
+    after = steal_s()
+    return None if before is None or after is None else after - before
+
+
 def _us(value):
     return "n/a" if value is None else f"{value * 1e6:.1f} us"
 
 
-def summary(rate, scenario, duration_s, plan, result, load_before, load_after):
+def summary(rate, scenario, duration_s, plan, result, load_before, load_after, stolen_s):
     """The Must-show figures of one run, as a dict."""
     timing = result["timing"]
     cycles = plan.options.n_cycles - timing["warmup_cycles"]
@@ -103,7 +119,7 @@ def summary(rate, scenario, duration_s, plan, result, load_before, load_after):
             "meets_missed_target": missed / cycles <= TARGET_MISSED_FRACTION,
             "voluntary_switches_per_cycle": timing["voluntary_switches"] / executed,
             "involuntary_switches_per_cycle": timing["involuntary_switches"] / executed,
-            "load_average_before": load_before, "load_average_after": load_after,
+            "load_average_before": load_before, "load_average_after": load_after, "steal_s": stolen_s,
             "faults": result["faults"], "samples_logged": result["samples_logged"],
             "samples_lost": result["samples_lost"], "cycles_held": result["cycles_held"],
             "backend_health": result["backend_health"]}
@@ -124,10 +140,14 @@ def render(s):
         f"({t['overruns']} and {t['missed_cycles']} missed in all); {s['cycles_held']} held cycles",
         f"loop thread context switches per cycle: voluntary {s['voluntary_switches_per_cycle']:.3f}, "
         f"involuntary {s['involuntary_switches_per_cycle']:.3f}; load average before "
-        f"{s['load_average_before']:.2f}, after {s['load_average_after']:.2f}",
+        f"{s['load_average_before']:.2f}, after {s['load_average_after']:.2f}; " + _steal_text(s["steal_s"]),
         "faults: " + (", ".join(f"{f['kind']} at cycle {f['cycle']} ({f['detail']})" for f in s["faults"])
                       or "none"),
         f"samples logged {s['samples_logged']}, lost {s['samples_lost']}"])
+
+
+def _steal_text(stolen):
+    return "steal time n/a" if stolen is None else f"CPU time taken by the hypervisor (steal) {1e3 * stolen:.0f} ms"
 
 
 def main():
@@ -147,23 +167,25 @@ def main():
         args.fifo = args.cpu = None
     results = []
     if not args.no_baseline:
-        load_before = os.getloadavg()[0]
+        load_before, steal_before = os.getloadavg()[0], steal_s()
         base = plain_loop(args.duration)
+        base["steal_s"] = _stolen(steal_before)
         print(f"== baseline: plain loop, 1 kHz, {args.duration:g} s (load average {load_before:.2f} before, "
               f"{os.getloadavg()[0]:.2f} after) ==\nlateness p50 {_us(base['lateness_p50_s'])}, p99 "
               f"{_us(base['lateness_p99_s'])}, p99.9 {_us(base['lateness_p999_s'])}, max "
               f"{_us(base['lateness_max_s'])}; {base['late_by_a_period']} of {base['cycles']} cycles woke more "
-              "than a period late", flush=True)
+              f"than a period late; {_steal_text(base['steal_s'])}", flush=True)
         results.append({"rate": "baseline-1khz", **base, "load_average_before": load_before})
     for rate, scenario in RATES.items():
         if args.only and rate != args.only:
             continue
         plan = plan_run(load_scenario(scenario), duration_s=args.duration, fifo_priority=args.fifo, cpu=args.cpu,
                         lock_memory=lock_memory, spin_us=args.spin_us)
-        load_before = os.getloadavg()[0]
+        load_before, steal_before = os.getloadavg()[0], steal_s()
         with tempfile.TemporaryDirectory() as folder:
             result = execute(plan, "emulator", log_dir=Path(folder) / "log")
-        results.append(summary(rate, scenario, args.duration, plan, result, load_before, os.getloadavg()[0]))
+        results.append(summary(rate, scenario, args.duration, plan, result, load_before, os.getloadavg()[0],
+                               _stolen(steal_before)))
         print(render(results[-1]), flush=True)
     print(json.dumps(results, indent=2))
 
