@@ -17,7 +17,8 @@ def figure_bytes(figure, fmt="png", dpi=110):
     figure : matplotlib.figure.Figure
         The figure (any canvas: saving needs no pyplot and no backend choice).
     fmt : str
-        File format, one of :data:`FORMATS`.
+        File format: one of :data:`FORMATS` (what the commands write by default), or another format matplotlib
+        saves, e.g. "pdf".
     dpi : float
         Resolution of raster formats, in dots per inch.
 

@@ -1,7 +1,5 @@
 """Figure of a minimum-time bound: gap with its settling band, coil current, driver input, against time."""
 
-import io
-
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -33,9 +31,3 @@ def bound_figure(bound):
     fig.tight_layout()
     return fig
 
-
-def figure_bytes(fig, file_format):
-    """The contents of ``fig`` saved in ``file_format`` ("png", "svg", "pdf")."""
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format=file_format, dpi=110)
-    return buffer.getvalue()

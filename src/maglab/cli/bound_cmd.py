@@ -3,8 +3,8 @@
 from pathlib import Path
 
 from maglab.bound import BoundError, bound_figure, minimum_time_bound
-from maglab.bound.plots import figure_bytes
 from maglab.cli.common import add_json_flag, emit, write_bytes_atomic
+from maglab.plotting import figure_bytes
 from maglab.rig import DEFAULT_RIG, load_rig
 
 PLOT_FORMATS = ("png", "svg", "pdf")
