@@ -124,23 +124,49 @@ def _root(args, lo, hi):
 
 
 @njit(cache=True)
-def _golden(args, a, b, tol):
-    """(x, value) of the maximum of ``_value(x, args)`` on [a, b] by golden-section search, to ``|b - a| <= tol``."""
-    ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
-    f1, f2 = _value(x1, args), _value(x2, args)
+def _brent(args, a, b, x, fx, tol):
+    """(x, value) of the maximum of ``_value(., args)`` on [a, b] to ``|b - a| <= tol``, from the point x inside
+    (value fx there): Brent's bounded search (parabolic steps, golden-section ones when those do not shrink the
+    bracket fast enough; Brent 1973, as scipy.optimize.fminbound). The value is the largest one evaluated."""
+    golden = 0.5 * (3.0 - np.sqrt(5.0))
+    fx = -fx  # minimise the negated function
+    w, v, fw, fv, d, e = x, x, fx, fx, 0.0, 0.0
     for _ in range(200):
-        if b - a <= tol:
+        middle, tol1 = 0.5 * (a + b), 0.25 * tol + 2.2e-16 * abs(x)
+        if max(x - a, b - x) <= 2.0 * tol1:
             break
-        if f2 > f1:
-            a, x1, f1 = x1, x2, f2
-            x2 = a + ratio * (b - a)
-            f2 = _value(x2, args)
+        parabolic = False
+        if abs(e) > tol1:  # try the parabola through x, w, v
+            r, q = (x - w) * (fx - fv), (x - v) * (fx - fw)
+            p, q = (x - v) * q - (x - w) * r, 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q, r, e = abs(q), e, d
+            if abs(p) < abs(0.5 * q * r) and q * (a - x) < p < q * (b - x):
+                d, parabolic = p / q, True
+                if x + d - a < 2.0 * tol1 or b - x - d < 2.0 * tol1:
+                    d = tol1 if x < middle else -tol1
+        if not parabolic:
+            e = b - x if x < middle else a - x
+            d = golden * e
+        u = x + (d if abs(d) >= tol1 else (tol1 if d > 0 else -tol1))
+        fu = -_value(u, args)
+        if fu <= fx:
+            if u < x:
+                b = x
+            else:
+                a = x
+            v, fv, w, fw, x, fx = w, fw, x, fx, u, fu
         else:
-            b, x2, f2 = x2, x1, f1
-            x1 = b - ratio * (b - a)
-            f1 = _value(x1, args)
-    return (x1, f1) if f1 >= f2 else (x2, f2)
+            if u < x:
+                a = u
+            else:
+                b = u
+            if fu <= fw or w == x:
+                v, fv, w, fw = w, fw, u, fu
+            elif fu <= fv or v == x or v == w:
+                v, fv = u, fu
+    return x, -fx
 
 
 @njit(cache=True)
@@ -149,7 +175,7 @@ def _peak(args, grid, values, tol):
     at = np.argmax(values)
     if at == 0 or at == grid.size - 1:
         return grid[at], values[at]
-    x, v = _golden(args, grid[at - 1], grid[at + 1], tol)
+    x, v = _brent(args, grid[at - 1], grid[at + 1], grid[at], values[at], tol)
     return (x, v) if v > values[at] else (grid[at], values[at])
 
 
@@ -180,7 +206,7 @@ def _step_row(p, c, final, out):
         for k in range(max(last + 1, 1), t.size - 1):  # excursions out of the band between two samples
             e0, e1, e2 = abs(y[k - 1] - final), abs(y[k] - final), abs(y[k + 1] - final)
             if e1 >= e0 and e1 >= e2 and e1 > 0.9 * band * mag:  # samples see >= 98.8 % of a peak
-                x, v = _golden(args, t[k - 1], t[k + 1], 1e-10 * t[k + 1])
+                x, v = _brent(args, t[k - 1], t[k + 1], t[k], e1 - band * mag, 1e-10 * t[k + 1])
                 if v > 0:
                     lo, hi = x, t[k + 1]
         out[b] = _root(args, lo, hi) if hi > 0 else 0.0
