@@ -250,24 +250,26 @@ def _abs_peak_row(p, c, final, direct):
 
 
 @njit(cache=True)
-def _horner(coef, s):
-    acc = 0j
+def _horner_jw(coef, w):
+    """The polynomial ``coef`` (real values, stored complex) at s = jw by Horner's rule in real arithmetic: the
+    same roundings as the complex ``acc * s + a`` (whose products with the zero parts are exact), fewer operations."""
+    re, im = 0.0, 0.0
     for a in coef:
-        acc = acc * s + a
-    return acc
+        re, im = a.real - im * w, re * w
+    return complex(re, im)
 
 
 @njit(cache=True)
-def _loop_controller_at(s, num, den, pn, pd, loop_given):
-    """(J, C) at s: num/den is J when ``loop_given`` (then C = J/P), else C (then J = C P)."""
-    given, plant = _horner(num, s) / _horner(den, s), _horner(pn, s) / _horner(pd, s)
+def _loop_controller_jw(w, num, den, pn, pd, loop_given):
+    """(J, C) at s = jw: num/den is J when ``loop_given`` (then C = J/P), else C (then J = C P)."""
+    given, plant = _horner_jw(num, w) / _horner_jw(den, w), _horner_jw(pn, w) / _horner_jw(pd, w)
     return (given, given / plant) if loop_given else (given * plant, given)
 
 
 @njit(cache=True)
 def _loop_controller(x, num, den, pn, pd, loop_given):
     """(J, C) at w = exp(x)."""
-    return _loop_controller_at(1j * np.exp(x), num, den, pn, pd, loop_given)
+    return _loop_controller_jw(np.exp(x), num, den, pn, pd, loop_given)
 
 
 @njit(cache=True, parallel=True)
@@ -287,10 +289,11 @@ def _frequency_row(r, num, den, pn, pd, loop_given, log_lo, log_hi, out):
     vals, real = np.empty((5, n)), np.empty(n)
     w, ratio = np.exp(log_lo[r]), np.exp(x[1] - x[0])
     for k in range(n):  # vals: |J| - 1, Im J, |S|, |T|, |C|
-        j, c = _loop_controller_at(1j * w, num[r], den[r], pn, pd, loop_given)
+        j, c = _loop_controller_jw(w, num[r], den[r], pn, pd, loop_given)
         w *= ratio
-        vals[0, k], vals[1, k], vals[2, k] = abs(j) - 1.0, j.imag, 1.0 / abs(1.0 + j)
-        vals[3, k], vals[4, k], real[k] = abs(j) * vals[2, k], abs(c), j.real
+        mag = abs(j)
+        vals[0, k], vals[1, k], vals[2, k] = mag - 1.0, j.imag, 1.0 / abs(1.0 + j)
+        vals[3, k], vals[4, k], real[k] = mag * vals[2, k], abs(c), j.real
     pm, wc, lower, upper = np.nan, np.nan, -np.inf, np.inf
     for k in range(n - 1):
         a, b = vals[0, k], vals[0, k + 1]
