@@ -90,12 +90,12 @@ def _value(x, args):
         return (f1 * y if kind == 1 else abs(y)) - f2
     j, c = _loop_controller(x, a0, a1, a2, a3, f0 > 0.5)
     if kind == 10:
-        return np.log(abs(j))
+        return np.log(_abs(j))
     if kind == 11:
-        return j.imag / abs(j)
+        return j.imag / _abs(j)
     if kind == 12:
-        return 1.0 / abs(1.0 + j)
-    return abs(j / (1.0 + j)) if kind == 13 else abs(c)
+        return 1.0 / _abs(1.0 + j)
+    return _abs(j) / _abs(1.0 + j) if kind == 13 else _abs(c)
 
 
 @njit(cache=True)
@@ -262,8 +262,28 @@ def _horner_jw(coef, w):
 @njit(cache=True)
 def _loop_controller_jw(w, num, den, pn, pd, loop_given):
     """(J, C) at s = jw: num/den is J when ``loop_given`` (then C = J/P), else C (then J = C P)."""
-    given, plant = _horner_jw(num, w) / _horner_jw(den, w), _horner_jw(pn, w) / _horner_jw(pd, w)
-    return (given, given / plant) if loop_given else (given * plant, given)
+    n, d, plant_n, plant_d = _horner_jw(num, w), _horner_jw(den, w), _horner_jw(pn, w), _horner_jw(pd, w)
+    if loop_given:
+        return _div(n, d), _div(n * plant_d, d * plant_n)
+    return _div(n * plant_n, d * plant_d), _div(n, d)
+
+
+@njit(cache=True)
+def _div(a, b):
+    """a / b by the textbook formula (numba's division guards against overflow with branches and three
+    divisions), falling back to it where a product could overflow or underflow."""
+    b2 = b.real * b.real + b.imag * b.imag
+    if not (1e-280 < b2 < 1e280 and abs(a.real) < 1e140 and abs(a.imag) < 1e140):
+        return a / b
+    q = 1.0 / b2
+    return complex((a.real * b.real + a.imag * b.imag) * q, (a.imag * b.real - a.real * b.imag) * q)
+
+
+@njit(cache=True)
+def _abs(z):
+    """|z| as sqrt(re^2 + im^2) (faster than hypot), hypot where the squares could overflow or underflow."""
+    z2 = z.real * z.real + z.imag * z.imag
+    return np.sqrt(z2) if 1e-280 < z2 < 1e280 else abs(z)
 
 
 @njit(cache=True)
@@ -291,9 +311,9 @@ def _frequency_row(r, num, den, pn, pd, loop_given, log_lo, log_hi, out):
     for k in range(n):  # vals: |J| - 1, Im J, |S|, |T|, |C|
         j, c = _loop_controller_jw(w, num[r], den[r], pn, pd, loop_given)
         w *= ratio
-        mag = abs(j)
-        vals[0, k], vals[1, k], vals[2, k] = mag - 1.0, j.imag, 1.0 / abs(1.0 + j)
-        vals[3, k], vals[4, k], real[k] = mag * vals[2, k], abs(c), j.real
+        mag = _abs(j)
+        vals[0, k], vals[1, k], vals[2, k] = mag - 1.0, j.imag, 1.0 / _abs(1.0 + j)
+        vals[3, k], vals[4, k], real[k] = mag * vals[2, k], _abs(c), j.real
     pm, wc, lower, upper = np.nan, np.nan, -np.inf, np.inf
     for k in range(n - 1):
         a, b = vals[0, k], vals[0, k + 1]
