@@ -9,10 +9,10 @@ analysis (``tests/test_batch_vs_lti.py`` compares the numbers):
 - step responses of ``T = J/(1+J)`` and of the control signal ``u/r = C S`` in modal form
   ``y(t) = y_final + sum_i (r_i/lambda_i) exp(lambda_i t)``, sampled on a per-row time grid sized from the poles,
   then every crossing (settling, rise) refined by the Illinois method and every peak (and every sampled near-
-  excursion out of a settling band) by golden-section search on that exact expression; rows with nearly repeated
+  excursion out of a settling band) by Brent's bounded search on that exact expression; rows with nearly repeated
   poles (where residues lose precision) are handed one by one to ``maglab.lti.step``;
 - ``J(jw)``, ``C(jw)`` on a per-row log grid spanning the rows' corner frequencies, then gain/phase crossings
-  refined the same way and the peaks of ``|S|``, ``|T|``, ``|C|`` by golden-section search (with the limits at
+  refined the same way and the peaks of ``|S|``, ``|T|``, ``|C|`` by Brent's bounded search (with the limits at
   ``w = 0`` and ``w -> inf``); the ``w = 0`` point counts as a phase crossing when ``J(0) < 0``, as in MATLAB.
 
 Memory stays bounded: :func:`iter_evaluate` streams the candidates in chunks.
