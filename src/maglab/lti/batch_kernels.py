@@ -90,12 +90,12 @@ def _value(x, args):
         return (f1 * y if kind == 1 else abs(y)) - f2
     j, c = _loop_controller(x, a0, a1, a2, a3, f0 > 0.5)
     if kind == 10:
-        return np.log(abs(j))
+        return np.log(_abs(j))
     if kind == 11:
-        return j.imag / abs(j)
+        return j.imag / _abs(j)
     if kind == 12:
-        return 1.0 / abs(1.0 + j)
-    return abs(j / (1.0 + j)) if kind == 13 else abs(c)
+        return 1.0 / _abs(1.0 + j)
+    return _abs(j) / _abs(1.0 + j) if kind == 13 else _abs(c)
 
 
 @njit(cache=True)
@@ -124,23 +124,49 @@ def _root(args, lo, hi):
 
 
 @njit(cache=True)
-def _golden(args, a, b, tol):
-    """(x, value) of the maximum of ``_value(x, args)`` on [a, b] by golden-section search, to ``|b - a| <= tol``."""
-    ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
-    f1, f2 = _value(x1, args), _value(x2, args)
+def _brent(args, a, b, x, fx, tol):
+    """(x, value) of the maximum of ``_value(., args)`` on [a, b] to ``|b - a| <= tol``, from the point x inside
+    (value fx there): Brent's bounded search (parabolic steps, golden-section ones when those do not shrink the
+    bracket fast enough; Brent 1973, as scipy.optimize.fminbound). The value is the largest one evaluated."""
+    golden = 0.5 * (3.0 - np.sqrt(5.0))
+    fx = -fx  # minimise the negated function
+    w, v, fw, fv, d, e = x, x, fx, fx, 0.0, 0.0
     for _ in range(200):
-        if b - a <= tol:
+        middle, tol1 = 0.5 * (a + b), 0.25 * tol + 2.2e-16 * abs(x)
+        if max(x - a, b - x) <= 2.0 * tol1:
             break
-        if f2 > f1:
-            a, x1, f1 = x1, x2, f2
-            x2 = a + ratio * (b - a)
-            f2 = _value(x2, args)
+        parabolic = False
+        if abs(e) > tol1:  # try the parabola through x, w, v
+            r, q = (x - w) * (fx - fv), (x - v) * (fx - fw)
+            p, q = (x - v) * q - (x - w) * r, 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q, r, e = abs(q), e, d
+            if abs(p) < abs(0.5 * q * r) and q * (a - x) < p < q * (b - x):
+                d, parabolic = p / q, True
+                if x + d - a < 2.0 * tol1 or b - x - d < 2.0 * tol1:
+                    d = tol1 if x < middle else -tol1
+        if not parabolic:
+            e = b - x if x < middle else a - x
+            d = golden * e
+        u = x + (d if abs(d) >= tol1 else (tol1 if d > 0 else -tol1))
+        fu = -_value(u, args)
+        if fu <= fx:
+            if u < x:
+                b = x
+            else:
+                a = x
+            v, fv, w, fw, x, fx = w, fw, x, fx, u, fu
         else:
-            b, x2, f2 = x2, x1, f1
-            x1 = b - ratio * (b - a)
-            f1 = _value(x1, args)
-    return (x1, f1) if f1 >= f2 else (x2, f2)
+            if u < x:
+                a = u
+            else:
+                b = u
+            if fu <= fw or w == x:
+                v, fv, w, fw = w, fw, u, fu
+            elif fu <= fv or v == x or v == w:
+                v, fv = u, fu
+    return x, -fx
 
 
 @njit(cache=True)
@@ -149,7 +175,7 @@ def _peak(args, grid, values, tol):
     at = np.argmax(values)
     if at == 0 or at == grid.size - 1:
         return grid[at], values[at]
-    x, v = _golden(args, grid[at - 1], grid[at + 1], tol)
+    x, v = _brent(args, grid[at - 1], grid[at + 1], grid[at], values[at], tol)
     return (x, v) if v > values[at] else (grid[at], values[at])
 
 
@@ -180,7 +206,7 @@ def _step_row(p, c, final, out):
         for k in range(max(last + 1, 1), t.size - 1):  # excursions out of the band between two samples
             e0, e1, e2 = abs(y[k - 1] - final), abs(y[k] - final), abs(y[k + 1] - final)
             if e1 >= e0 and e1 >= e2 and e1 > 0.9 * band * mag:  # samples see >= 98.8 % of a peak
-                x, v = _golden(args, t[k - 1], t[k + 1], 1e-10 * t[k + 1])
+                x, v = _brent(args, t[k - 1], t[k + 1], t[k], e1 - band * mag, 1e-10 * t[k + 1])
                 if v > 0:
                     lo, hi = x, t[k + 1]
         out[b] = _root(args, lo, hi) if hi > 0 else 0.0
@@ -224,24 +250,46 @@ def _abs_peak_row(p, c, final, direct):
 
 
 @njit(cache=True)
-def _horner(coef, s):
-    acc = 0j
+def _horner_jw(coef, w):
+    """The polynomial ``coef`` (real values, stored complex) at s = jw by Horner's rule in real arithmetic: the
+    same roundings as the complex ``acc * s + a`` (whose products with the zero parts are exact), fewer operations."""
+    re, im = 0.0, 0.0
     for a in coef:
-        acc = acc * s + a
-    return acc
+        re, im = a.real - im * w, re * w
+    return complex(re, im)
 
 
 @njit(cache=True)
-def _loop_controller_at(s, num, den, pn, pd, loop_given):
-    """(J, C) at s: num/den is J when ``loop_given`` (then C = J/P), else C (then J = C P)."""
-    given, plant = _horner(num, s) / _horner(den, s), _horner(pn, s) / _horner(pd, s)
-    return (given, given / plant) if loop_given else (given * plant, given)
+def _loop_controller_jw(w, num, den, pn, pd, loop_given):
+    """(J, C) at s = jw: num/den is J when ``loop_given`` (then C = J/P), else C (then J = C P)."""
+    n, d, plant_n, plant_d = _horner_jw(num, w), _horner_jw(den, w), _horner_jw(pn, w), _horner_jw(pd, w)
+    if loop_given:
+        return _div(n, d), _div(n * plant_d, d * plant_n)
+    return _div(n * plant_n, d * plant_d), _div(n, d)
+
+
+@njit(cache=True)
+def _div(a, b):
+    """a / b by the textbook formula (numba's division guards against overflow with branches and three
+    divisions), falling back to it where a product could overflow or underflow."""
+    b2 = b.real * b.real + b.imag * b.imag
+    if not (1e-280 < b2 < 1e280 and abs(a.real) < 1e140 and abs(a.imag) < 1e140):
+        return a / b
+    q = 1.0 / b2
+    return complex((a.real * b.real + a.imag * b.imag) * q, (a.imag * b.real - a.real * b.imag) * q)
+
+
+@njit(cache=True)
+def _abs(z):
+    """|z| as sqrt(re^2 + im^2) (faster than hypot), hypot where the squares could overflow or underflow."""
+    z2 = z.real * z.real + z.imag * z.imag
+    return np.sqrt(z2) if 1e-280 < z2 < 1e280 else abs(z)
 
 
 @njit(cache=True)
 def _loop_controller(x, num, den, pn, pd, loop_given):
     """(J, C) at w = exp(x)."""
-    return _loop_controller_at(1j * np.exp(x), num, den, pn, pd, loop_given)
+    return _loop_controller_jw(np.exp(x), num, den, pn, pd, loop_given)
 
 
 @njit(cache=True, parallel=True)
@@ -261,10 +309,11 @@ def _frequency_row(r, num, den, pn, pd, loop_given, log_lo, log_hi, out):
     vals, real = np.empty((5, n)), np.empty(n)
     w, ratio = np.exp(log_lo[r]), np.exp(x[1] - x[0])
     for k in range(n):  # vals: |J| - 1, Im J, |S|, |T|, |C|
-        j, c = _loop_controller_at(1j * w, num[r], den[r], pn, pd, loop_given)
+        j, c = _loop_controller_jw(w, num[r], den[r], pn, pd, loop_given)
         w *= ratio
-        vals[0, k], vals[1, k], vals[2, k] = abs(j) - 1.0, j.imag, 1.0 / abs(1.0 + j)
-        vals[3, k], vals[4, k], real[k] = abs(j) * vals[2, k], abs(c), j.real
+        mag = _abs(j)
+        vals[0, k], vals[1, k], vals[2, k] = mag - 1.0, j.imag, 1.0 / _abs(1.0 + j)
+        vals[3, k], vals[4, k], real[k] = mag * vals[2, k], _abs(c), j.real
     pm, wc, lower, upper = np.nan, np.nan, -np.inf, np.inf
     for k in range(n - 1):
         a, b = vals[0, k], vals[0, k + 1]
