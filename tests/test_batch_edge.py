@@ -56,6 +56,20 @@ def test_unstable_candidates_have_no_step_metrics_but_keep_their_margins():
     assert m.gain_margin_upper_db[0] > 0 and np.isfinite(m.cmax[0])
 
 
+def test_stable_only_keeps_the_stable_rows_and_drops_the_margins_of_the_others():
+    family = MethodBStaticErrorFamily(PLANT)
+    params = np.column_stack([np.linspace(0.5, 200, 17), np.full(17, 490.0), np.full(17, 3.0)])
+    (_, full), = iter_evaluate(family, params)
+    (_, tuned), = iter_evaluate(family, params, stable_only=True)
+    assert full.stable.any() and not full.stable.all() and list(tuned.stable) == list(full.stable)
+    for name, values in full.to_dict().items():  # the stable rows: the same numbers, bit for bit
+        np.testing.assert_array_equal(np.asarray(getattr(tuned, name))[full.stable], np.asarray(values)[full.stable])
+    unstable = ~full.stable
+    assert np.isfinite(full.gain_margin_upper_db[unstable]).all()
+    assert np.isnan(tuned.phase_margin_deg[unstable]).all() and np.isnan(tuned.ms[unstable]).all()
+    assert np.isnan(tuned.cmax[unstable]).all()
+
+
 def test_streaming_yields_bounded_chunks_in_order():
     family = MethodBStaticErrorFamily(PLANT)
     params = np.column_stack([np.linspace(60, 120, 23), np.full(23, 490.0), np.full(23, 3.0)])

@@ -5,7 +5,8 @@
 - :func:`differential_evolution_search` runs SciPy's differential evolution (seeded, vectorized: one batch per
   generation) on the same objective and constraints;
 - both minimise a settling time (2 % band by default, as the thesis) under :class:`Constraints` on Cmax,
-  overshoot, PM, both gain margins, Ms and the peak control signal for a given reference step.
+  overshoot, PM, both gain margins, Ms and the peak control signal for a given reference step. Only stable
+  candidates are ranked, so the frequency-side metrics are evaluated for those only (``stable_only``).
 
 The result (:class:`TuneResult`) holds the best design, a ranked table, the Pareto front settling time vs Cmax
 (among candidates meeting every other constraint) and, when no candidate is feasible, ``feasible = False`` with the
@@ -270,7 +271,7 @@ def grid_search(family, axes, constraints, objective="settling_time_2pct_s", kee
     for start in range(0, total, chunk_size):
         index = np.unravel_index(np.arange(start, min(start + chunk_size, total)), shape)
         params = np.column_stack([v[i] for v, i in zip(values, index)])
-        for _, metrics in iter_evaluate(family, params, chunk_size):
+        for _, metrics in iter_evaluate(family, params, chunk_size, stable_only=True):
             collector.add(params, metrics)
         if progress is not None:
             progress(min(start + chunk_size, total), total)
@@ -323,7 +324,7 @@ def differential_evolution_search(family, bounds, constraints, objective="settli
                 params[:, col[n]] = x[:, k]
             for n, v in zip(fixed, combo):
                 params[:, col[n]] = v
-            return collector.add(params, next(iter_evaluate(family, params, len(params)))[1])
+            return collector.add(params, next(iter_evaluate(family, params, len(params), stable_only=True))[1])
 
         if not free:
             cost(np.zeros((0, 1)))

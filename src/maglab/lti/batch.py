@@ -299,8 +299,10 @@ def _proper_part(num, width):
     return num[:, extra:], np.any(num[:, :extra] != 0, axis=1)
 
 
-def evaluate_batch(batch):
-    """All metrics (a dict name -> array) for the rows of one :class:`LoopBatch`, in its row order."""
+def evaluate_batch(batch, stable_only=False):
+    """All metrics (a dict name -> array) for the rows of one :class:`LoopBatch`, in its row order;
+    ``stable_only``: the frequency-side metrics (margins, crossover, Ms, Mt, Cmax) of the stable rows only, NaN for
+    the others (what a tuner ranks; the step metrics are of stable rows anyway)."""
     if batch.specifies not in ("loop", "controller"):
         raise AnalysisError(f"LoopBatch.specifies must be 'loop' or 'controller'. Got {batch.specifies!r} instead.")
     pn = np.atleast_2d(np.asarray(batch.plant_num, dtype=float))
@@ -343,21 +345,25 @@ def evaluate_batch(batch):
         if ok.size:
             peak[ok] = _peak_abs(num_u, den_u, poles_u, ok)
         res["peak_control_per_unit"][sel] = peak
-        for name, values in _frequency_metrics(num[sel], den[sel], batch.specifies == "loop", pn[0], pd[0], jn[sel],
-                                               jd[sel], cn[sel], cd[sel], poles).items():
-            res[name][sel] = values
+        rows = sel[stable] if stable_only else sel
+        if rows.size:
+            for name, values in _frequency_metrics(num[rows], den[rows], batch.specifies == "loop", pn[0], pd[0],
+                                                   jn[rows], jd[rows], cn[rows], cd[rows],
+                                                   poles[stable] if stable_only else poles).items():
+                res[name][rows] = values
     return res
 
 
-def iter_evaluate(family, params, chunk_size=1024):
-    """Yield ``(start, BatchMetrics)`` for consecutive chunks of ``params`` (N, p): memory bounded by the chunk."""
+def iter_evaluate(family, params, chunk_size=1024, stable_only=False):
+    """Yield ``(start, BatchMetrics)`` for consecutive chunks of ``params`` (N, p): memory bounded by the chunk;
+    ``stable_only`` as in :func:`evaluate_batch`."""
     params = family.check(params)
     for start in range(0, params.shape[0], chunk_size):
         chunk = params[start:start + chunk_size]
         res = {name: np.full(chunk.shape[0], np.nan) for name in METRIC_NAMES}
         res["stable"] = np.zeros(chunk.shape[0], dtype=bool)
         for batch in family.loop_batches(chunk):
-            for name, values in evaluate_batch(batch).items():
+            for name, values in evaluate_batch(batch, stable_only).items():
                 res[name][batch.rows] = values
         yield start, BatchMetrics(**res)
 
