@@ -16,9 +16,15 @@ _OVERSHOOT_FLOOR_PCT = 1e-9  # overshoots at or below this count as 0 (as maglab
 
 @njit(cache=True)
 def _y(p, c, final, t):
+    """``final + sum_i Re(c_i exp(p_i t))``, with the roundings of the complex products: terms with ``c_i = 0``
+    (padding) add nothing and real modes ``p_i`` need a real exponential only."""
     acc = final
     for i in range(p.size):
-        acc += (c[i] * np.exp(p[i] * t)).real
+        cr, ci, w = c[i].real, c[i].imag, p[i].imag
+        if cr == 0.0 and ci == 0.0:
+            continue
+        r = np.exp(p[i].real * t)
+        acc += cr * r if w == 0.0 else cr * (r * np.cos(w * t)) - ci * (r * np.sin(w * t))
     return acc
 
 
@@ -28,23 +34,25 @@ def _response(p, c, final, scale, tol):
     ``tol * scale``: a uniform grid with ``_SAMPLES_PER_PERIOD`` samples per period of every long-lived
     significant mode, plus a log grid from 1/20 of the fastest time constant resolving the short-lived ones
     (significant: above 0.2 % of ``scale``)."""
-    amp, sig = np.abs(c), p.real
-    target, t_end = tol * scale, 0.0
+    target, t_end, slowest, fast = tol * scale, 0.0, np.inf, 0.0
+    for i in range(p.size):
+        slowest, fast = min(slowest, -p[i].real), max(fast, abs(p[i]))
     for _ in range(60):  # Newton on log(envelope/target): convex and decreasing, so it converges monotonically
         total, slope = 0.0, 0.0
         for i in range(p.size):
-            e = amp[i] * np.exp(sig[i] * t_end)
+            e = abs(c[i]) * np.exp(p[i].real * t_end)
             total += e
-            slope += e * sig[i]
+            slope += e * p[i].real
         if total <= target * (1 + 1e-9):
             break
         t_end = max(t_end - (np.log(total) - np.log(target)) * total / slope, 0.0)
-    t_end = max(t_end, 3.0 / np.min(-sig))
-    n_u, n_d, fast = 48.0, 8.0, np.max(np.abs(p))
+    t_end = max(t_end, 3.0 / slowest)
+    n_u, n_d = 48.0, 8.0
     for i in range(p.size):
-        if amp[i] <= 2e-3 * scale:
+        amp = abs(c[i])
+        if amp <= 2e-3 * scale:
             continue
-        life = min(np.log(amp[i] / (2e-3 * scale)) / -sig[i], t_end)
+        life = min(np.log(amp / (2e-3 * scale)) / -p[i].real, t_end)
         cycles = life * abs(p[i].imag) / (2 * np.pi)
         if life >= 0.25 * t_end:
             n_u = max(n_u, _SAMPLES_PER_PERIOD * cycles * t_end / life)
@@ -52,24 +60,25 @@ def _response(p, c, final, scale, tol):
             n_d = max(n_d, 2.3 * _SAMPLES_PER_PERIOD * cycles)
     n_u, n_d = int(np.ceil(min(n_u, 4096.0))), int(np.ceil(min(n_d, 512.0)))
     decades = int(np.ceil(min(max(np.log10(t_end * fast * 20.0), 1.0), 12.0)))
-    # the uniform part by the recurrence exp(p (t + dt)) = exp(p t) exp(p dt), the log part directly
-    t_u, y_u = np.arange(n_u + 1) * (t_end / n_u), np.full(n_u + 1, final)
-    for i in range(p.size):
-        z, w = np.exp(p[i] * (t_end / n_u)), c[i]
-        for k in range(n_u + 1):
-            y_u[k] += w.real
-            w *= z
-    n_l = decades * n_d
-    t_l = t_end * 10.0 ** (np.arange(n_l) / n_d - decades)
-    t, y = np.empty(n_u + 1 + n_l), np.empty(n_u + 1 + n_l)
+    n_l, step = decades * n_d, t_end / n_u
+    t, y, uniform = np.empty(n_u + 1 + n_l), np.empty(n_u + 1 + n_l), np.empty(n_u + 1, dtype=np.int64)
     i = j = 0
-    for k in range(t.size):  # merge the two sorted parts
-        if j >= n_l or (i <= n_u and t_u[i] <= t_l[j]):
-            t[k], y[k] = t_u[i], y_u[i]
+    t_l = t_end * 10.0 ** (j / n_d - decades)
+    for k in range(t.size):  # merge the uniform part (its samples after the loop) with the log part
+        if j >= n_l or (i <= n_u and i * step <= t_l):
+            t[k], y[k], uniform[i] = i * step, final, k
             i += 1
         else:
-            t[k], y[k] = t_l[j], _y(p, c, final, t_l[j])
+            t[k], y[k] = t_l, _y(p, c, final, t_l)
             j += 1
+            t_l = t_end * 10.0 ** (j / n_d - decades)
+    for m in range(p.size):  # the uniform part by the recurrence exp(p (t + dt)) = exp(p t) exp(p dt)
+        if c[m].real == 0.0 and c[m].imag == 0.0:
+            continue
+        z, w = np.exp(p[m] * step), c[m]
+        for k in range(n_u + 1):
+            y[uniform[k]] += w.real
+            w *= z
     return t, y
 
 
@@ -101,14 +110,22 @@ def _value(x, args):
 @njit(cache=True)
 def _root(args, lo, hi):
     """Root of ``_value(x, args)`` in [lo, hi] (values of other signs at the ends) by the Illinois method."""
-    f_lo, f_hi = _value(lo, args), _value(hi, args)
+    return _root_from(args, lo, _value(lo, args), hi, _value(hi, args))
+
+
+@njit(cache=True)
+def _root_from(args, lo, f_lo, hi, f_hi):
+    """:func:`_root` given the values ``f_lo``, ``f_hi`` at the ends (no point is evaluated twice: the last
+    interpolate, inside a bracket already down to 1e-15 relative, is returned without its value)."""
     x, side = 0.5 * (lo + hi), 0
     for _ in range(100):
         x = 0.5 * (lo + hi) if f_hi == f_lo else (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         if not min(lo, hi) <= x <= max(lo, hi):
             x = 0.5 * (lo + hi)
+        if abs(hi - lo) <= 1e-15 * max(abs(hi), abs(lo)):
+            break
         f_x = _value(x, args)
-        if f_x == 0.0 or abs(hi - lo) <= 1e-15 * max(abs(hi), abs(lo)):
+        if f_x == 0.0:
             break
         if (f_x > 0) == (f_lo > 0):
             lo, f_lo = x, f_x
@@ -193,30 +210,33 @@ def _step_row(p, c, final, out):
     mag, sign = abs(final), 1.0 if final > 0 else -1.0
     t, y = _response(p, c, final, mag, _ENVELOPE_TOL)
     for b, band in enumerate((0.02, 0.05)):
-        args = (p, c, none, none, final, 0, sign, band * mag)
+        level = band * mag
+        args = (p, c, none, none, final, 0, sign, level)
         last = -1
         for k in range(t.size - 1, -1, -1):
-            if abs(y[k] - final) > band * mag:
+            if abs(y[k] - final) > level:
                 last = k
                 break
         if last == t.size - 1:
             out[b] = np.nan
             continue
         lo, hi = (t[last], t[last + 1]) if last >= 0 else (0.0, 0.0)
+        f_lo, f_hi = (abs(y[last] - final) - level, abs(y[last + 1] - final) - level) if last >= 0 else (0.0, 0.0)
         for k in range(max(last + 1, 1), t.size - 1):  # excursions out of the band between two samples
             e0, e1, e2 = abs(y[k - 1] - final), abs(y[k] - final), abs(y[k + 1] - final)
             if e1 >= e0 and e1 >= e2 and e1 > 0.9 * band * mag:  # samples see >= 98.8 % of a peak
-                x, v = _brent(args, t[k - 1], t[k + 1], t[k], e1 - band * mag, 1e-10 * t[k + 1])
+                x, v = _brent(args, t[k - 1], t[k + 1], t[k], e1 - level, 1e-10 * t[k + 1])
                 if v > 0:
-                    lo, hi = x, t[k + 1]
-        out[b] = _root(args, lo, hi) if hi > 0 else 0.0
+                    lo, hi, f_lo, f_hi = x, t[k + 1], v, e2 - level
+        out[b] = _root_from(args, lo, f_lo, hi, f_hi) if hi > 0 else 0.0
     crossing = np.empty(2)
     for j, fraction in enumerate((0.1, 0.9)):
         crossing[j] = np.nan
+        level = fraction * mag
         for k in range(t.size):
-            if sign * y[k] >= fraction * mag:
-                crossing[j] = 0.0 if k == 0 else _root((p, c, none, none, final, 1, sign,
-                                                        fraction * mag), t[k - 1], t[k])
+            if sign * y[k] >= level:
+                crossing[j] = 0.0 if k == 0 else _root_from((p, c, none, none, final, 1, sign, level), t[k - 1],
+                                                            sign * y[k - 1] - level, t[k], sign * y[k] - level)
                 break
     out[2] = crossing[1] - crossing[0]
     args = (p, c, none, none, final, 1, sign, 0.0)
