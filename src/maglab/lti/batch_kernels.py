@@ -75,6 +75,12 @@ def _response(p, c, final, scale, tol):
     for m in range(p.size):  # the uniform part by the recurrence exp(p (t + dt)) = exp(p t) exp(p dt)
         if c[m].real == 0.0 and c[m].imag == 0.0:
             continue
+        if p[m].imag == 0.0:  # the real part of the complex recurrence, by itself (same roundings)
+            z_real, w_real = np.exp(p[m].real * step), c[m].real
+            for k in range(n_u + 1):
+                y[uniform[k]] += w_real
+                w_real *= z_real
+            continue
         z, w = np.exp(p[m] * step), c[m]
         for k in range(n_u + 1):
             y[uniform[k]] += w.real
@@ -240,10 +246,12 @@ def _step_row(p, c, final, out):
                 break
     out[2] = crossing[1] - crossing[0]
     args = (p, c, none, none, final, 1, sign, 0.0)
-    t_peak, y_peak = _peak(args, t, sign * y, 1e-10 * t[-1])
+    y *= sign  # y is no longer needed as is
+    t_peak, y_peak = _peak(args, t, y, 1e-10 * t[-1])
     if y_peak - mag < _ENVELOPE_TOL * mag:  # a small overshoot may come after the grid's end
         t_long, y_long = _response(p, c, final, mag, _PEAK_TAIL_TOL)
-        t_late, y_late = _peak(args, t_long, sign * y_long, 1e-10 * t_long[-1])
+        y_long *= sign
+        t_late, y_late = _peak(args, t_long, y_long, 1e-10 * t_long[-1])
         if y_late > y_peak:
             t_peak, y_peak = t_late, y_late
     overshoot = 100.0 * (y_peak - mag) / mag
@@ -266,7 +274,9 @@ def _abs_peak_row(p, c, final, direct):
     none = np.zeros(0, dtype=np.complex128)
     limit = max(abs(final), abs(direct))
     t, y = _response(p, c, final, max(limit, np.sum(np.abs(c))), _ENVELOPE_TOL)
-    return max(_peak((p, c, none, none, final, 2, 1.0, 0.0), t, np.abs(y), 1e-10 * t[-1])[1], limit)
+    for k in range(y.size):
+        y[k] = abs(y[k])
+    return max(_peak((p, c, none, none, final, 2, 1.0, 0.0), t, y, 1e-10 * t[-1])[1], limit)
 
 
 @njit(cache=True)
