@@ -2,11 +2,12 @@
 rig's 100 Hz (scenario default), the emulator running as another process on the same machine, UDP on 127.0.0.1.
 
     python bench/rt_timing.py [--duration 60] [--fifo PRIO] [--cpu N] [--normal] [--no-mlock] [--spin-us US]
-                              [--only 1khz|100hz] [--no-baseline]
+                              [--halt-poll-us US | --no-halt-poll] [--only 1khz|100hz] [--no-baseline]
 
 Scheduling: as ``maglab run`` with a real-time backend, by default the loop asks for SCHED_FIFO 50 on the last CPU
-and mlockall, the emulator for SCHED_FIFO 49 on the others (the output's "scheduling" line says what was
-granted); ``--normal`` runs both under SCHED_OTHER without affinity or mlockall.
+and mlockall, the emulator for SCHED_FIFO 49 on the others, and on a KVM guest with the haltpoll cpuidle driver
+idle vCPUs poll 1 ms before halting (maglab.rt.idle_poll; the old value is put back), the output's "scheduling"
+line says what was granted; ``--normal`` runs both under SCHED_OTHER without affinity, mlockall or halt polling.
 
 Prints, per rate, the Must-show figures against their targets (lateness p99 <= 50 us, missed cycles <= 0.1 %
 after the 100-cycle warm-up), then p99.9, max, execution time, overruns, the scheduling that was in force, the
@@ -16,8 +17,8 @@ guest meanwhile (/proc/stat "steal"), the faults the supervisor latched and the
 emulator's and the link's counters; then the whole result as JSON. The logs go to a temporary folder that is
 removed afterwards.
 
-Baseline (printed first, same duration, 1 kHz): the simplest loop a user would write, as the issue describes
-it: absolute deadlines on time.monotonic_ns, time.sleep until 300 us before each, then a spin, normal
+Baseline (printed first, same duration, 1 kHz; under the machine's guest halt polling, then under the runs'):
+the simplest loop a user would write, as the issue describes it: absolute deadlines on time.monotonic_ns, time.sleep until 300 us before each, then a spin, normal
 scheduling, one UDP round trip per cycle to an echo process on 127.0.0.1 (a bare interpreter); its lateness is
 measured the same way (wake-up minus deadline, after the same warm-up). What it lacks against maglab's loop is the
 work: the twin's RK4 in the other process, the supervisor, the controller, the log writer, the watchdog thread.
@@ -35,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from maglab.rt.idle_poll import apply_halt_poll, write_halt_poll_ns
 from maglab.rt.session import execute, plan_run
 from maglab.sim.scenario import load_scenario
 
@@ -146,6 +148,25 @@ def render(s):
         f"samples logged {s['samples_logged']}, lost {s['samples_lost']}"])
 
 
+def baseline(duration_s, halt_poll_us):
+    """The plain loop's figures (printed), under the machine's guest halt polling (``halt_poll_us`` None) or
+    under ``halt_poll_us`` set for its duration."""
+    restore, halt_poll = apply_halt_poll(halt_poll_us)
+    try:
+        load_before, steal_before = os.getloadavg()[0], steal_s()
+        base = plain_loop(duration_s)
+        base["steal_s"] = _stolen(steal_before)
+    finally:
+        if restore is not None:
+            write_halt_poll_ns(restore)
+    print(f"== baseline: plain loop, 1 kHz, {duration_s:g} s ({halt_poll or 'no guest halt polling'}; load "
+          f"average {load_before:.2f} before, {os.getloadavg()[0]:.2f} after) ==\nlateness p50 "
+          f"{_us(base['lateness_p50_s'])}, p99 {_us(base['lateness_p99_s'])}, p99.9 {_us(base['lateness_p999_s'])}, "
+          f"max {_us(base['lateness_max_s'])}; {base['late_by_a_period']} of {base['cycles']} cycles woke more "
+          f"than a period late; {_steal_text(base['steal_s'])}", flush=True)
+    return {"rate": "baseline-1khz", "halt_polling": halt_poll, **base, "load_average_before": load_before}
+
+
 def _steal_text(stolen):
     return "steal time n/a" if stolen is None else f"CPU time taken by the hypervisor (steal) {1e3 * stolen:.0f} ms"
 
@@ -158,29 +179,27 @@ def main():
                         help="pin the loop to CPU N, the emulator to the others (default: the last CPU)")
     parser.add_argument("--normal", action="store_true", help="SCHED_OTHER, no affinity")
     parser.add_argument("--no-mlock", action="store_true", help="do not lock the memory")
+    parser.add_argument("--halt-poll-us", type=float, default=1000.0,
+                        help="guest halt polling during the runs (default 1000 us, as maglab run)")
+    parser.add_argument("--no-halt-poll", action="store_true", help="leave the machine's guest halt polling")
     parser.add_argument("--spin-us", type=float, default=None, help="default: max(300 us, a tenth of the period)")
     parser.add_argument("--only", choices=sorted(RATES))
     parser.add_argument("--no-baseline", action="store_true", help="skip the plain-loop baseline")
     args = parser.parse_args()
     lock_memory = not (args.normal or args.no_mlock)
+    if args.normal or args.no_halt_poll:
+        args.halt_poll_us = None
     if args.normal:
         args.fifo = args.cpu = None
     results = []
-    if not args.no_baseline:
-        load_before, steal_before = os.getloadavg()[0], steal_s()
-        base = plain_loop(args.duration)
-        base["steal_s"] = _stolen(steal_before)
-        print(f"== baseline: plain loop, 1 kHz, {args.duration:g} s (load average {load_before:.2f} before, "
-              f"{os.getloadavg()[0]:.2f} after) ==\nlateness p50 {_us(base['lateness_p50_s'])}, p99 "
-              f"{_us(base['lateness_p99_s'])}, p99.9 {_us(base['lateness_p999_s'])}, max "
-              f"{_us(base['lateness_max_s'])}; {base['late_by_a_period']} of {base['cycles']} cycles woke more "
-              f"than a period late; {_steal_text(base['steal_s'])}", flush=True)
-        results.append({"rate": "baseline-1khz", **base, "load_average_before": load_before})
+    baselines = [] if args.no_baseline else [None] + ([args.halt_poll_us] if args.halt_poll_us is not None else [])
+    for halt_poll_us in baselines:   # the machine's setting, then the runs'
+        results.append(baseline(args.duration, halt_poll_us))
     for rate, scenario in RATES.items():
         if args.only and rate != args.only:
             continue
         plan = plan_run(load_scenario(scenario), duration_s=args.duration, fifo_priority=args.fifo, cpu=args.cpu,
-                        lock_memory=lock_memory, spin_us=args.spin_us)
+                        lock_memory=lock_memory, spin_us=args.spin_us, halt_poll_us=args.halt_poll_us)
         load_before, steal_before = os.getloadavg()[0], steal_s()
         with tempfile.TemporaryDirectory() as folder:
             result = execute(plan, "emulator", log_dir=Path(folder) / "log")

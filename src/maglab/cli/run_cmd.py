@@ -17,7 +17,8 @@ from maglab.sim.scenario import bundled_scenario_names, load_scenario
 
 DEFAULT_WARMUP = 100
 # a real-time backend asks for these unless --normal, the run file or a flag says otherwise (refusals are stated)
-REALTIME_SCHEDULING = {"fifo_priority": 50, "cpu": max(os.sched_getaffinity(0)), "lock_memory": True}
+REALTIME_SCHEDULING = {"fifo_priority": 50, "cpu": max(os.sched_getaffinity(0)), "lock_memory": True,
+                       "halt_poll_us": 1000.0}
 
 
 def _ms(value):
@@ -61,7 +62,7 @@ def _run(args):
     loop_options = dict(spec.loop_options) if spec else {}
     for key, flag in (("fifo_priority", args.fifo), ("cpu", args.cpu), ("spin_us", args.spin_us),
                       ("watchdog_timeout_s", None if args.watchdog_ms is None else args.watchdog_ms * 1e-3),
-                      ("lock_memory", True if args.mlock else None)):
+                      ("lock_memory", True if args.mlock else None), ("halt_poll_us", args.halt_poll_us)):
         if flag is not None:
             loop_options[key] = flag
     backend = _given(args.backend, spec and spec.backend, "dry")
@@ -130,9 +131,13 @@ def register(subparsers):
     parser.add_argument("--fifo", type=int, metavar="PRIO", help="request SCHED_FIFO at this priority")
     parser.add_argument("--cpu", type=int, metavar="N", help="pin the loop to CPU N")
     parser.add_argument("--mlock", action="store_true", help="lock the process's memory (mlockall)")
+    parser.add_argument("--halt-poll-us", type=float, metavar="US",
+                        help="on a KVM guest (haltpoll), idle vCPUs poll this long before halting during the run "
+                             "(default with a real-time backend: 1000 us; the old value is put back)")
     parser.add_argument("--normal", action="store_true",
-                        help="a real-time backend runs under SCHED_FIFO 50 on the last CPU with locked memory "
-                             "when permitted; --normal keeps SCHED_OTHER, no affinity, no mlockall")
+                        help="a real-time backend runs under SCHED_FIFO 50 on the last CPU with locked memory and "
+                             "1 ms guest halt polling when permitted; --normal keeps SCHED_OTHER, no affinity, no "
+                             "mlockall, the machine's halt polling")
     parser.add_argument("--watchdog-ms", type=float, metavar="MS",
                         help="deadline watchdog timeout (default max(5 periods, 10 ms))")
     add_json_flag(parser)

@@ -8,7 +8,7 @@ Tables and keys (every key optional except ``controller.scenario``; docs/real-ti
   ``discretized`` (a difference-equation JSON, as written by ``maglab discretize --c-out``).
 - ``[run]`` ``backend``, ``duration_s`` or ``until_stopped = true``, ``period_s`` (replaces the scenario's),
   ``warmup_cycles``, ``log_dir``, ``log_format``, ``faults`` (a list of "KIND@TIME_S[:VALUE]").
-- ``[timing]`` ``spin_us``, ``fifo_priority``, ``cpu``, ``lock_memory``, ``watchdog_ms``,
+- ``[timing]`` ``spin_us``, ``fifo_priority``, ``cpu``, ``lock_memory``, ``halt_poll_us``, ``watchdog_ms``,
   ``overrun_consecutive``, ``overrun_per_second``, ``normal`` (no real-time scheduling by default).
 - ``[limits]`` the output and coil limits and ``[supervisor]`` the checks: :class:`SafetyLimits` fields.
 - ``[soft_start]`` ``lift_off_s``, ``landing_s``, ``settle_s``.
@@ -40,7 +40,7 @@ LIMIT_KEYS = ("gap_min_m", "gap_max_m", "command_min_V", "command_max_V", "safe_
               "continuous_current_A", "i2t_limit_A2s")
 SUPERVISOR_KEYS = tuple(f.name for f in fields(SafetyLimits) if f.name not in LIMIT_KEYS)
 TIMING_KEYS = {"spin_us": "real", "fifo_priority": "int", "cpu": "int", "lock_memory": "bool",
-               "watchdog_ms": "real", "overrun_consecutive": "int", "overrun_per_second": "int", "normal": "bool"}
+               "halt_poll_us": "real", "watchdog_ms": "real", "overrun_consecutive": "int", "overrun_per_second": "int", "normal": "bool"}
 RUN_KEYS = ("backend", "duration_s", "until_stopped", "period_s", "warmup_cycles", "log_dir", "log_format",
             "faults")
 TABLES = {"controller": ("scenario", "design", "discretized"), "run": RUN_KEYS, "timing": tuple(TIMING_KEYS),

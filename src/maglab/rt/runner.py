@@ -37,12 +37,14 @@ import numpy as np
 from maglab.rt.clock import set_timer_slack_ns, timer_slack_ns
 from maglab.rt.errors import RealTimeError
 from maglab.rt.faults import WINDOW_DEFAULT_S, value_or_default
+from maglab.rt.idle_poll import apply_halt_poll, write_halt_poll_ns
 from maglab.rt.log import COLUMN
 from maglab.rt.supervisor import FRESH, HOLD
 from maglab.sim.sensors import curve_gap_m
 from maglab.validate import check_int, check_real
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
+MAX_HALT_POLL_US = 100_000.0   # an idle vCPU polls at most 0.1 s before it halts
 SPIN_MIN_US, SPIN_PERIOD_FRACTION = 300.0, 0.1   # the default spin: max(300 us, a tenth of the period)
 WATCHDOG_PHASE = 0.25   # the watchdog checks this fraction of a period after the timeout (in the loop's sleep)
 
@@ -59,7 +61,8 @@ class RunOptions:
     this long before each deadline (after sleeping); None: max(300 us, a tenth of the period), since the wake-up
     after a long sleep is later on a VM (at 100 Hz a 300 us spin left p99 lateness at 80 us, 1 ms at 14 us).
     ``fifo_priority`` None: normal scheduling; ``cpu`` None: no affinity; ``lock_memory``:
-    mlockall(MCL_CURRENT | MCL_FUTURE)."""
+    mlockall(MCL_CURRENT | MCL_FUTURE); ``halt_poll_us``: the guest's idle polling during the run
+    (:mod:`maglab.rt.idle_poll`; None: the machine's setting)."""
 
     period_s: float
     n_cycles: int
@@ -71,6 +74,7 @@ class RunOptions:
     fifo_priority: int | None = None
     cpu: int | None = None
     lock_memory: bool = False
+    halt_poll_us: float | None = None
     host_faults: tuple = ()
 
     def __post_init__(self):
@@ -82,6 +86,9 @@ class RunOptions:
         if self.spin_us is None:
             object.__setattr__(self, "spin_us", max(SPIN_MIN_US, SPIN_PERIOD_FRACTION * self.period_s * 1e6))
         check_real(self.spin_us, "spin_us", "RunOptions", RealTimeError, minimum=0.0)
+        if self.halt_poll_us is not None:
+            check_real(self.halt_poll_us, "halt_poll_us", "RunOptions", RealTimeError, minimum=0.0,
+                       maximum=MAX_HALT_POLL_US)
         if self.watchdog_timeout_s is not None:
             check_real(self.watchdog_timeout_s, "watchdog_timeout_s", "RunOptions", RealTimeError,
                        minimum=self.period_s, strict_min=True)
@@ -132,14 +139,17 @@ def _libc():
 
 
 def saved_scheduling():
-    """(policy, priority, CPU set, timer slack ns) of the calling thread, for :func:`restore_scheduling`."""
-    return (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, os.sched_getaffinity(0),
-            timer_slack_ns())
+    """[policy, priority, CPU set, timer slack ns, guest halt polling ns to put back] of the calling thread, for
+    :func:`restore_scheduling` (:func:`apply_scheduling` fills the last)."""
+    return [os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, os.sched_getaffinity(0),
+            timer_slack_ns(), None]
 
 
 def restore_scheduling(saved, options):
     """Undo :func:`apply_scheduling` after the loop (the run's analysis must not run under SCHED_FIFO)."""
-    policy, priority, cpus, slack = saved
+    policy, priority, cpus, slack, halt_poll_ns = saved
+    if halt_poll_ns is not None:
+        write_halt_poll_ns(halt_poll_ns)
     if slack > 0:
         set_timer_slack_ns(slack)
     try:
@@ -151,8 +161,9 @@ def restore_scheduling(saved, options):
         _libc().munlockall()
 
 
-def apply_scheduling(options):
-    """Apply the requested SCHED_FIFO / affinity / mlockall; a sentence saying what holds and what was refused."""
+def apply_scheduling(options, saved):
+    """Apply the requested SCHED_FIFO / affinity / mlockall / guest halt polling (its old value goes into
+    ``saved``, from :func:`saved_scheduling`); a sentence saying what holds and what was refused."""
     parts = []
     if options.fifo_priority is not None:
         try:
@@ -179,6 +190,9 @@ def apply_scheduling(options):
     else:
         parts.append("memory not locked")
     parts.append("timer slack 1 ns" if set_timer_slack_ns(1) else "default timer slack (1 ns refused)")
+    saved[4], halt_poll = apply_halt_poll(options.halt_poll_us)
+    if halt_poll:
+        parts.append(halt_poll)
     parts.append(f"spin {options.spin_us:g} us, switch interval {loop_switch_interval_s(options) * 1e3:g} ms, "
                  "watchdog woken in the loop's sleep, gc frozen and disabled in the loop")
     return ", ".join(parts)
@@ -294,7 +308,7 @@ class Loop:
         try:
             start = backend.open(clock)   # before the scheduling: a spawned emulator must not inherit it
             scheduling = "simulated time (fake clock): no scheduling applied" if clock.simulated else \
-                apply_scheduling(opts) + (", log writer in its own process" if log.process else "")
+                apply_scheduling(opts, saved) + (", log writer in its own process" if log.process else "")
             now = clock.now_ns()
             if now > start - period_ns // 2:   # the scheduling took its time (mlockall: 0.3 s): the next aligned one
                 start += ((now - start) // period_ns + 1) * period_ns

@@ -1,0 +1,44 @@
+"""The guest's idle polling, on KVM guests whose cpuidle driver is ``haltpoll``: how long an idle vCPU polls
+before it halts (``guest_halt_poll_ns``, 0 on this project's 2-core VM).
+
+A halted vCPU waits for the host to run it again when its timer fires. On that VM the wake-ups came late often
+enough to make a 1 kHz loop miss deadlines and the hypervisor report seconds of steal time per minute; with the
+vCPUs polling 1 ms before they halt, the same runs met the issue's timing target (docs/real-time.md, "Getting good
+timing on Linux", docs/benchmarks.md (d)). The setting is machine-wide: a run sets it and puts the old value back.
+"""
+
+from pathlib import Path
+
+HALT_POLL_PATH = Path("/sys/module/haltpoll/parameters/guest_halt_poll_ns")
+
+
+def read_halt_poll_ns(path=HALT_POLL_PATH):
+    """The guest's halt-polling time (ns), or None when this is not a haltpoll guest (or it cannot be read)."""
+    try:
+        return int(Path(path).read_text().strip())
+    except (OSError, ValueError):
+        return None
+
+
+def write_halt_poll_ns(value_ns, path=HALT_POLL_PATH):
+    """Set the guest's halt-polling time to ``value_ns`` (ns); None when done, else why not (a phrase)."""
+    if read_halt_poll_ns(path) is None:
+        return "not a haltpoll guest"
+    try:
+        Path(path).write_text(f"{int(value_ns)}\n")
+    except OSError as error:
+        return error.strerror or str(error)
+    return None
+
+
+def apply_halt_poll(halt_poll_us, path=HALT_POLL_PATH):
+    """(the value to put back in ns or None, a phrase for the scheduling line). ``halt_poll_us`` None: leave the
+    machine's setting (and say what it is)."""
+    current = read_halt_poll_ns(path)
+    if halt_poll_us is None:
+        return None, ("" if current is None else f"guest halt polling {current / 1e3:g} us (the machine's)")
+    refused = write_halt_poll_ns(round(halt_poll_us * 1e3), path)
+    if refused is not None:
+        was = "" if current is None else f", {current / 1e3:g} us kept"
+        return None, f"no guest halt polling set ({halt_poll_us:g} us refused: {refused}{was})"
+    return current, f"guest halt polling {halt_poll_us:g} us for the run (was {current / 1e3:g} us)"
