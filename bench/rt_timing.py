@@ -6,7 +6,7 @@ rig's 100 Hz (scenario default), the emulator running as another process on the 
 
 Scheduling: as ``maglab run`` with a real-time backend, by default the loop asks for SCHED_FIFO 50 on the last CPU
 and mlockall, the emulator for SCHED_FIFO 49 on the others, and on a KVM guest with the haltpoll cpuidle driver
-idle vCPUs poll 1 ms before halting (maglab.rt.idle_poll; the old value is put back), the output's "scheduling"
+idle vCPUs poll 10 ms before halting (maglab.rt.idle_poll; the old value is put back), the output's "scheduling"
 line says what was granted; ``--normal`` runs both under SCHED_OTHER without affinity, mlockall or halt polling.
 
 Prints, per rate, the Must-show figures against their targets (lateness p99 <= 50 us, missed cycles <= 0.1 %
@@ -179,8 +179,8 @@ def main():
                         help="pin the loop to CPU N, the emulator to the others (default: the last CPU)")
     parser.add_argument("--normal", action="store_true", help="SCHED_OTHER, no affinity")
     parser.add_argument("--no-mlock", action="store_true", help="do not lock the memory")
-    parser.add_argument("--halt-poll-us", type=float, default=1000.0,
-                        help="guest halt polling during the runs (default 1000 us, as maglab run)")
+    parser.add_argument("--halt-poll-us", type=float, default=10_000.0,
+                        help="guest halt polling during the runs (default 10000 us, as maglab run)")
     parser.add_argument("--no-halt-poll", action="store_true", help="leave the machine's guest halt polling")
     parser.add_argument("--spin-us", type=float, default=None, help="default: max(300 us, a tenth of the period)")
     parser.add_argument("--only", choices=sorted(RATES))

@@ -18,7 +18,7 @@ from maglab.sim.scenario import bundled_scenario_names, load_scenario
 DEFAULT_WARMUP = 100
 # a real-time backend asks for these unless --normal, the run file or a flag says otherwise (refusals are stated)
 REALTIME_SCHEDULING = {"fifo_priority": 50, "cpu": max(os.sched_getaffinity(0)), "lock_memory": True,
-                       "halt_poll_us": 1000.0}
+                       "halt_poll_us": 10_000.0}
 
 
 def _ms(value):
@@ -133,10 +133,11 @@ def register(subparsers):
     parser.add_argument("--mlock", action="store_true", help="lock the process's memory (mlockall)")
     parser.add_argument("--halt-poll-us", type=float, metavar="US",
                         help="on a KVM guest (haltpoll), idle vCPUs poll this long before halting during the run "
-                             "(default with a real-time backend: 1000 us; the old value is put back)")
+                             "(default with a real-time backend: 10000 us, longer than a 100 Hz loop sleeps; the "
+                             "old value is put back)")
     parser.add_argument("--normal", action="store_true",
                         help="a real-time backend runs under SCHED_FIFO 50 on the last CPU with locked memory and "
-                             "1 ms guest halt polling when permitted; --normal keeps SCHED_OTHER, no affinity, no "
+                             "10 ms guest halt polling when permitted; --normal keeps SCHED_OTHER, no affinity, no "
                              "mlockall, the machine's halt polling")
     parser.add_argument("--watchdog-ms", type=float, metavar="MS",
                         help="deadline watchdog timeout (default max(5 periods, 10 ms))")

@@ -4,7 +4,8 @@ before it halts (``guest_halt_poll_ns``, 0 on this project's 2-core VM).
 A halted vCPU waits for the host to run it again when its timer fires. On that VM the wake-ups came late often
 enough to make a 1 kHz loop miss deadlines and the hypervisor report seconds of steal time per minute; with the
 vCPUs polling 1 ms before they halt, the same runs met the issue's timing target (docs/real-time.md, "Getting good
-timing on Linux", docs/benchmarks.md (d)). The setting is machine-wide: a run sets it and puts the old value back.
+timing on Linux", docs/benchmarks.md (d)). Runs poll 10 ms by default, longer than a 100 Hz loop sleeps. The
+setting is machine-wide: a run sets it and puts the old value back.
 """
 
 from pathlib import Path

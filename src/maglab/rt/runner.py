@@ -211,10 +211,10 @@ class Watchdog:
 
     def check(self, now_ns):
         loop = self.loop
-        if loop.running and not loop.supervisor.latched and now_ns - loop.heartbeat_ns > self.timeout_ns:
+        silent_ns = now_ns - loop.heartbeat_ns   # read once: the loop may complete a cycle while the lock is awaited
+        if loop.running and not loop.supervisor.latched and silent_ns > self.timeout_ns:
             with loop.write_lock:
-                loop.supervisor.trip("watchdog", loop.cycle, now_ns,
-                                     f"no cycle completed for {(now_ns - loop.heartbeat_ns) * 1e-6:.3g} ms")
+                loop.supervisor.trip("watchdog", loop.cycle, now_ns, f"no cycle completed for {silent_ns * 1e-6:.3g} ms")
                 loop.backend.write(loop.supervisor.limits.safe_command_V, loop.cycle, now_ns)
 
     def start(self, clock, cpus=None):
