@@ -16,9 +16,11 @@ of one candidate) and ``to_dict()``.
   analysed in batch).
 """
 
+from functools import cached_property
+
 import numpy as np
 
-from maglab.design.base import as_tf
+from maglab.design.base import as_tf, polys
 from maglab.design.bmethod import bmethod, bmethod_shape, ks_from_loop_dc_gain
 from maglab.errors import DesignError
 from maglab.lti.batch import LoopBatch, poly_mul
@@ -28,16 +30,9 @@ _MAX_ORDER = 12
 
 
 def _plant_coefficients(plant):
-    """(num, den) of a Zpk or a SISO python-control TransferFunction (python-control is not loaded for a Zpk)."""
-    if isinstance(plant, Zpk):
-        num, den = plant.polynomials()
-    else:
-        import control
-
-        if not isinstance(plant, control.TransferFunction) or plant.ninputs != 1 or plant.noutputs != 1:
-            raise DesignError(f"The 'plant' of a design family must be a Zpk or a SISO control.TransferFunction. "
-                              f"Got {plant!r}.")
-        num, den = (np.atleast_1d(np.squeeze(np.asarray(c, dtype=float))) for c in control.tfdata(plant))
+    """(num, den) of a Zpk, or of a plant :func:`maglab.design.base.as_tf` accepts (python-control is not loaded
+    for a Zpk)."""
+    num, den = plant.polynomials() if isinstance(plant, Zpk) else polys(as_tf(plant))
     return np.trim_zeros(num, "f"), np.trim_zeros(den, "f")
 
 
@@ -92,15 +87,19 @@ class _FamilyBase:
 
         return control.tf(np.trim_zeros(batch.num[0], "f"), np.trim_zeros(batch.den[0], "f"))
 
+    @cached_property
+    def _plant_tf(self):
+        return as_tf(self.plant)
+
     def loop(self, row):
         """The loop J(s) of one candidate (python-control TF)."""
         given = self._given(row)
-        return given if self.specifies == "loop" else given * as_tf(self.plant)
+        return given if self.specifies == "loop" else given * self._plant_tf
 
     def controller(self, row):
         """The controller C(s) of one candidate (python-control TF; C = J/P for loop-shaped families)."""
         given = self._given(row)
-        return given / as_tf(self.plant) if self.specifies == "loop" else given
+        return given / self._plant_tf if self.specifies == "loop" else given
 
 
 def _real_poly(roots):
