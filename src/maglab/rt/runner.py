@@ -37,7 +37,7 @@ import numpy as np
 from maglab.rt.clock import set_timer_slack_ns, timer_slack_ns
 from maglab.rt.errors import RealTimeError
 from maglab.rt.faults import WINDOW_DEFAULT_S, value_or_default
-from maglab.rt.idle_poll import apply_halt_poll, write_halt_poll_ns
+from maglab.rt.idle_poll import apply_halt_poll, read_halt_poll_ns, write_halt_poll_ns
 from maglab.rt.log import COLUMN
 from maglab.rt.supervisor import FRESH, HOLD
 from maglab.sim.sensors import curve_gap_m
@@ -139,17 +139,17 @@ def _libc():
 
 
 def saved_scheduling():
-    """[policy, priority, CPU set, timer slack ns, guest halt polling ns to put back] of the calling thread, for
-    :func:`restore_scheduling` (:func:`apply_scheduling` fills the last)."""
-    return [os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, os.sched_getaffinity(0),
-            timer_slack_ns(), None]
+    """(policy, priority, CPU set, timer slack ns) of the calling thread and the guest's halt polling (ns, None if
+    not a haltpoll guest), for :func:`restore_scheduling`."""
+    return (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, os.sched_getaffinity(0),
+            timer_slack_ns(), read_halt_poll_ns())
 
 
 def restore_scheduling(saved, options):
     """Undo :func:`apply_scheduling` after the loop (the run's analysis must not run under SCHED_FIFO)."""
     policy, priority, cpus, slack, halt_poll_ns = saved
-    if halt_poll_ns is not None:
-        write_halt_poll_ns(halt_poll_ns)
+    if options.halt_poll_us is not None and halt_poll_ns is not None:
+        write_halt_poll_ns(halt_poll_ns)   # a refused setting is refused again: nothing changes
     if slack > 0:
         set_timer_slack_ns(slack)
     try:
@@ -161,9 +161,9 @@ def restore_scheduling(saved, options):
         _libc().munlockall()
 
 
-def apply_scheduling(options, saved):
-    """Apply the requested SCHED_FIFO / affinity / mlockall / guest halt polling (its old value goes into
-    ``saved``, from :func:`saved_scheduling`); a sentence saying what holds and what was refused."""
+def apply_scheduling(options):
+    """Apply the requested SCHED_FIFO / affinity / mlockall / guest halt polling; a sentence saying what holds and
+    what was refused."""
     parts = []
     if options.fifo_priority is not None:
         try:
@@ -190,7 +190,7 @@ def apply_scheduling(options, saved):
     else:
         parts.append("memory not locked")
     parts.append("timer slack 1 ns" if set_timer_slack_ns(1) else "default timer slack (1 ns refused)")
-    saved[4], halt_poll = apply_halt_poll(options.halt_poll_us)
+    _, halt_poll = apply_halt_poll(options.halt_poll_us)
     if halt_poll:
         parts.append(halt_poll)
     parts.append(f"spin {options.spin_us:g} us, switch interval {loop_switch_interval_s(options) * 1e3:g} ms, "
@@ -308,7 +308,7 @@ class Loop:
         try:
             start = backend.open(clock)   # before the scheduling: a spawned emulator must not inherit it
             scheduling = "simulated time (fake clock): no scheduling applied" if clock.simulated else \
-                apply_scheduling(opts, saved) + (", log writer in its own process" if log.process else "")
+                apply_scheduling(opts) + (", log writer in its own process" if log.process else "")
             now = clock.now_ns()
             if now > start - period_ns // 2:   # the scheduling took its time (mlockall: 0.3 s): the next aligned one
                 start += ((now - start) // period_ns + 1) * period_ns
