@@ -4,6 +4,7 @@ offline twin (maglab.sim.simulate) of the same scenario: settling time within 2 
 import numpy as np
 import pytest
 
+from maglab.cli.run_cmd import REALTIME_SCHEDULING
 from maglab.rt.log import COLUMN, read_log
 from maglab.rt.session import execute, plan_run
 from maglab.sim.scenario import load_scenario
@@ -54,13 +55,14 @@ def test_emulator_run_matches_the_twin(tmp_path):
     3/4 period late misses its interval and legitimately changes the run (this 2-core VM is shared); such a run
     must still match the twin exactly up to that cycle, and the test runs again (at most 3 runs) for one that meets
     every interval, which must match over the whole run. If none does, the longest matched prefix must still cover
-    the step and the first settling (80 of the 151 cycles)."""
+    the step and the first settling (80 of the 151 cycles). The runs ask for the scheduling `maglab run` uses with a
+    real-time backend (SCHED_FIFO, a pinned CPU, mlockall, guest halt polling; each granted only when permitted)."""
     scenario = load_scenario("default").replace(**QUANTIZER_FREE)
     offline = simulate(scenario)
     longest_prefix = 0
     for attempt in range(3):
         folder = tmp_path / f"emulator-{attempt}"
-        result = execute(plan_run(scenario), "emulator", log_dir=folder)
+        result = execute(plan_run(scenario, **REALTIME_SCHEDULING), "emulator", log_dir=folder)
         rows = read_log(folder)
         cycles = rows[:, COLUMN["cycle"]].astype(int)
         error = rows[:, COLUMN["true_gap_m"]] - offline.series["gap_m"][cycles]
