@@ -1,7 +1,8 @@
 """The serial backend against the generated firmware built for this machine: host loop (pyserial) <-> pseudo-
 terminal <-> maglab_fw_host <-> UDP <-> the emulator process (the twin). Each mode holds the ball for 5 s, then a
 'link' fault silences the host and the firmware latches the coil off within its timeout, seen in the twin's own
-samples. Wall clock, loose bounds. The whole chain runs under SCHED_FIFO when permitted (the firmware and the
+samples. The board's clock is off (the emulator samples +-2,000 ppm from the host's clock: a 10 ms period
+drifts a whole period in the 5 s) and the host's deadlines follow it. Wall clock, loose bounds. The whole chain runs under SCHED_FIFO when permitted (the firmware and the
 emulator, which stand for hardware of their own, at priority 30; the host loop at 20 with a 50 us spin, restored
 after the loop): on this shared 2-core VM with other test suites running (load average 7-9) the io mode's host loop
 at normal priority missed enough 10 ms deadlines (lateness p99 9 ms) to lose the thesis' marginal 100 Hz loop; under
@@ -46,6 +47,9 @@ STAND_IN_PRIORITY, HOST_PRIORITY, HOST_SPIN_US = 30, 20, 50.0
 SILENCE_MARGIN_S = 0.05      # loose wall-clock margin on top of the timeout and one period
 COIL_OFF_V = 0.05            # |coil voltage| below this is "off" (11.5 V in flight)
 MODES = ("io", "controller")
+BOARD_CLOCK_PPM = {"io": 2000.0, "controller": -2000.0}
+LOCK_CYCLES = 300            # the host's pacing lock has settled (maglab.rt.pacing)
+MAX_AGE_SPREAD = 0.1         # of a period: the samples' age at the deadlines, p1 to p99 once locked
 
 
 def _plan():
@@ -88,10 +92,11 @@ def rig(tmp_path_factory):
     folder = tmp_path_factory.mktemp("firmware")
     _write(folder, FirmwareDesign.from_plan(plan))
     subprocess.run(compile_command(folder, "host", compiler), check=True, capture_output=True)
-    twin = dataclasses.replace(plan.twin, faults=(), silence_timeout_s=math.inf)   # only the MCU times out
     context = multiprocessing.get_context("spawn")
     emulators = {}
-    for mode in MODES:
+    for mode in MODES:   # only the MCU times out
+        twin = dataclasses.replace(plan.twin, faults=(), silence_timeout_s=math.inf,
+                                   clock_ppm=BOARD_CLOCK_PPM[mode])
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind((LOOPBACK, 0))
         queue, stop = context.Queue(), context.Event()
@@ -176,6 +181,9 @@ def test_pty_mcu_holds_the_ball_then_goes_coil_off_when_the_host_is_silent(rig, 
     fresh = held[:, COLUMN["verdict"]] == FRESH
     assert np.mean(~fresh) <= MAX_HELD_FRACTION
     assert np.max(np.abs(held[fresh, COLUMN["measured_gap_m"]] - z0)) < GAP_BAND_M[mode]
+    assert result["timing"]["sample_clock_ppm"] == pytest.approx(BOARD_CLOCK_PPM[mode], abs=200.0)
+    age = held[LOCK_CYCLES:, COLUMN["sample_age_s"]]   # without the lock it would sweep a whole period
+    assert np.ptp(np.percentile(age, [1, 99])) < MAX_AGE_SPREAD * period
     first = result["faults"][0]
     assert first["kind"] == "mcu_safe" and LINK_CUT_S <= first["time_s"] <= LINK_CUT_S + timeout + 2 * period + \
         SILENCE_MARGIN_S, result["faults"]

@@ -29,7 +29,8 @@ def _render(result):
     t = result["timing"]
     lines = [f"scenario {result['scenario']} on rig {result['rig']}, backend {result['backend']}: "
              f"{t['executed_cycles']} cycles of {_ms(t['period_s'])} ({t['scheduling']})",
-             f"period mean {_ms(t['period_mean_s'])}; lateness p50 {_ms(t['jitter_p50_s'])}, p99 "
+             f"period mean {_ms(t['period_mean_s'])} (the samples' clock {t['sample_clock_ppm']:+.4g} ppm from the "
+             f"host's, deadlines paced to it); lateness p50 {_ms(t['jitter_p50_s'])}, p99 "
              f"{_ms(t['jitter_p99_s'])}, p99.9 {_ms(t['jitter_p999_s'])}, max {_ms(t['jitter_max_s'])}; execution "
              f"p99 {_ms(t['execution_p99_s'])}; {t['overruns']} overruns, {t['missed_cycles']} missed cycles "
              f"(after {t['warmup_cycles']} warm-up cycles)"]
@@ -73,7 +74,7 @@ def _run(args):
                     faults=args.fault if args.fault else (spec.faults if spec else ()),
                     warmup_cycles=_given(args.warmup, spec and spec.warmup_cycles, DEFAULT_WARMUP),
                     soft_start=spec and spec.soft_start, limits=spec and spec.limits, controller=controller,
-                    **loop_options)
+                    twin_clock_ppm=args.twin_clock_ppm, **loop_options)
     if serial is not None:
         check_serial(plan, serial)
     result = execute(plan, backend, serial=serial,
@@ -87,7 +88,8 @@ def _run(args):
 
 
 def _emulate(args):
-    plan = plan_run(load_scenario(args.scenario), duration_s=args.duration, faults=args.fault or ())
+    plan = plan_run(load_scenario(args.scenario), duration_s=args.duration, faults=args.fault or (),
+                    twin_clock_ppm=args.twin_clock_ppm)
     sys.stderr.write(f"maglab emulate: {plan.setup.scenario.name} on UDP {LOOPBACK}:{args.port}, samples to "
                      f"{LOOPBACK}:{args.host_port}; Ctrl-C stops\n")
     try:
@@ -102,6 +104,9 @@ def _add_common(parser, scenario_required=True):
     parser.add_argument("--duration", type=float, metavar="S", help="run length in s (default: the scenario's)")
     parser.add_argument("--fault", action="append", metavar="KIND@TIME_S[:VALUE]",
                         help="inject a fault (repeatable); KIND one of " + ", ".join(FAULT_KINDS))
+    parser.add_argument("--twin-clock-ppm", type=float, default=0.0, metavar="PPM",
+                        help="the twin's sample clock error in ppm (a board's crystal: its samples come "
+                             "T (1 + PPM 1e-6) apart; the host's deadlines follow them), default 0")
 
 
 def register(subparsers):

@@ -1,7 +1,9 @@
 """The real-time loop: absolute deadlines, read -> check -> compute -> clamp -> write -> log, timing statistics,
 the overrun policy and the deadline watchdog.
 
-Deadlines are ``start_ns + k * period_ns`` on the clock (integer ns); the loop sleeps to each, then spins (see
+Deadlines are ``start_ns + k * period_ns`` on the clock (integer ns), moved by a phase-locked loop that keeps
+them HOST_PHASE of a period after the instants of the samples read (:mod:`maglab.rt.pacing`: a board sampling on
+its own crystal drifts from the host's clock); the loop sleeps to each, then spins (see
 :class:`maglab.rt.clock.MonotonicClock`). Overrun policy: a cycle that ends after the next deadline is an overrun;
 the loop then goes to the next deadline still ahead (no burst of catch-up cycles) and counts the skipped ones as
 missed; ``overrun_consecutive`` overruns in a row, or ``overrun_per_second`` within one second, trip the
@@ -34,11 +36,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from maglab.rt.backends import HOST_PHASE
 from maglab.rt.clock import set_timer_slack_ns, timer_slack_ns
 from maglab.rt.errors import RealTimeError
 from maglab.rt.faults import WINDOW_DEFAULT_S, value_or_default
 from maglab.rt.idle_poll import apply_halt_poll, read_halt_poll_ns, write_halt_poll_ns
 from maglab.rt.log import COLUMN
+from maglab.rt.pacing import PhaseLock
 from maglab.rt.supervisor import FRESH, HOLD
 from maglab.sim.sensors import curve_gap_m
 from maglab.validate import check_int, check_real
@@ -132,6 +136,7 @@ class LoopResult:
     missed_after_warmup: int = 0
     voluntary_switches: int = 0     # the loop thread's context switches during the loop: it blocked (sleep, GIL)
     involuntary_switches: int = 0   # ... it was preempted (other processes' load)
+    sample_clock_ppm: float = 0.0   # the samples' clock rate against the host's, as the pacing lock followed it
 
 
 def _libc():
@@ -294,6 +299,7 @@ class Loop:
             backend.tick_hook = self.watchdog.check
         law.measured_gap_m(float(law.curve[2][0]))  # load the compiled calibration before the first deadline
         executed = overruns = missed = consecutive = held = 0
+        pace, paced_seq = PhaseLock(period_ns, int(HOST_PHASE * period_ns)), None
         missed_warm = overruns_warm = 0   # ... counted only once the warm-up cycles have executed
         k = 0
         switch = sys.getswitchinterval()
@@ -319,7 +325,7 @@ class Loop:
                 others = set(saved[2]) - os.sched_getaffinity(0) if opts.cpu is not None else None
                 self.watchdog.start(clock, others or None)
             while k < n:
-                deadline = target = start + k * period_ns   # lateness is measured against the target slept to
+                deadline = target = start + k * period_ns + pace.offset_ns(k)   # lateness: against the target
                 clock.sleep_until(target)
                 wake = clock.now_ns()
                 late_slots = (wake - deadline) // period_ns
@@ -330,12 +336,15 @@ class Loop:
                         missed_warm += late_slots
                     if k >= n:
                         break
-                    deadline += late_slots * period_ns
+                    deadline = start + k * period_ns + pace.offset_ns(k)
                 self.cycle = k
                 stopping = self.stop_reason is not None   # this cycle writes the safe command, is logged, ends
                 if stopping:
                     sup.trip("signal", k, wake, f"stop requested ({self.stop_reason})")
                 reading = backend.read(wake)
+                if reading.seq != paced_seq:
+                    pace.observe(k, deadline, reading.stamp_ns)
+                    paced_seq = reading.seq
                 r = reference[k] if k < n_ref else reference[n_ref - 1]
                 gap = law.measured_gap_m(reading.sensor) if reading.sensor == reading.sensor else reading.sensor
                 verdict = sup.check_reading(k, wake, gap, reading.seq, reading.stamp_ns, r)
@@ -390,7 +399,7 @@ class Loop:
                     last_flush = wake
                 if stopping:
                     break
-                next_deadline = deadline + period_ns
+                next_deadline = start + (k + 1) * period_ns + pace.offset_ns(k + 1)
                 if done > next_deadline:    # overrun: skip to the next deadline still ahead, no burst
                     overruns += 1
                     if executed > opts.warmup_cycles:
@@ -429,7 +438,7 @@ class Loop:
                           warmup_cycles=warm, scheduling=scheduling, cycles_held=held, safe_state=sup.latched,
                           faults=list(sup.events), stopped_by=self.stop_reason,
                           voluntary_switches=used.ru_nvcsw - usage.ru_nvcsw,
-                          involuntary_switches=used.ru_nivcsw - usage.ru_nivcsw)
+                          involuntary_switches=used.ru_nivcsw - usage.ru_nivcsw, sample_clock_ppm=pace.clock_ppm)
 
 
 @contextmanager
@@ -476,4 +485,5 @@ def timing_statistics(result):
         "overruns_after_warmup": result.overruns_after_warmup, "missed_cycles_after_warmup": result.missed_after_warmup,
         "warmup_cycles": w, "scheduling": result.scheduling,
         "voluntary_switches": result.voluntary_switches, "involuntary_switches": result.involuntary_switches,
+        "sample_clock_ppm": result.sample_clock_ppm,
     }

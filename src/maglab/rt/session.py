@@ -104,12 +104,12 @@ def starts_on_support(setup):
 
 
 def plan_run(scenario, duration_s=None, faults=(), warmup_cycles=100, soft_start=None, limits=None,
-             controller=None, **loop_options):
+             controller=None, twin_clock_ppm=0.0, **loop_options):
     """Resolve ``scenario`` (a Scenario) for a run of ``duration_s`` (default: the scenario's) with ``faults``
     (FaultSpec or 'KIND@TIME_S[:VALUE]' strings). ``soft_start``: a SoftStart (default: SUPPORT_SOFT_START when
     the ball starts on the support, none otherwise); ``limits``: SafetyLimits fields replacing the defaults;
-    ``controller``: replaces the scenario's (see :func:`maglab.sim.setup.prepare`); ``loop_options`` go to
-    :class:`RunOptions`."""
+    ``controller``: replaces the scenario's (see :func:`maglab.sim.setup.prepare`); ``twin_clock_ppm``: the twin's
+    sample clock error (ppm), a board's crystal rehearsed; ``loop_options`` go to :class:`RunOptions`."""
     if duration_s is not None:
         duration = float(duration_s)
         if not math.isfinite(duration) or duration <= 0.0:
@@ -135,7 +135,7 @@ def plan_run(scenario, duration_s=None, faults=(), warmup_cycles=100, soft_start
                          host_faults=tuple(s for s in specs if s.kind in HOST_KINDS), **loop_options)
     twin = TwinConfig.from_setup(setup, safety.safe_command_V, faults=tuple(s for s in specs
                                                                           if s.kind not in HOST_KINDS),
-                                 silence_timeout_s=options.watchdog_s)
+                                 silence_timeout_s=options.watchdog_s, clock_ppm=twin_clock_ppm)
     return RunPlan(setup=setup, twin=twin, limits=safety, options=options, soft_start=soft_start,
                    reference_m=reference, preload_V=preload)
 

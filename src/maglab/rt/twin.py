@@ -22,6 +22,9 @@ from maglab.rt.framing import FrameError
 from maglab.rt.faults import LinkFaults, SensorFaults, plant_factors
 from maglab.sim import kernel as K
 from maglab.sim.sensors import curve_output, quantize
+from maglab.validate import check_real
+
+MAX_CLOCK_PPM = 20_000.0   # a board's sample clock may be off by at most 2 % (a ceramic resonator: 0.5 %)
 
 
 @dataclass(frozen=True)
@@ -45,10 +48,19 @@ class TwinConfig:
     faults: tuple = ()
     silence_timeout_s: float = math.inf
     seed: int = 0
+    clock_ppm: float = 0.0    # the board's sample clock error: samples period_s (1 + clock_ppm 1e-6) apart
+
+    @property
+    def sample_period_s(self):
+        """The time between two samples on the host's clock (s), the plant advancing that long each time."""
+        return self.period_s * (1.0 + self.clock_ppm * 1e-6)
 
     @classmethod
-    def from_setup(cls, setup, safe_command_V, faults=(), silence_timeout_s=math.inf):
-        """The config of a prepared offline run (:class:`maglab.sim.setup.TwinSetup`)."""
+    def from_setup(cls, setup, safe_command_V, faults=(), silence_timeout_s=math.inf, clock_ppm=0.0):
+        """The config of a prepared offline run (:class:`maglab.sim.setup.TwinSetup`); ``clock_ppm``: the board's
+        sample clock error (ppm, |value| <= MAX_CLOCK_PPM), as a microcontroller's crystal or resonator."""
+        clock = check_real(clock_ppm, "--twin-clock-ppm", "maglab run", RealTimeError, minimum=-MAX_CLOCK_PPM,
+                           maximum=MAX_CLOCK_PPM)
         p, d = setup.params, setup.digital
         if p[K.P_DRV_WB] > 0.0 or p[K.P_RIPPLE_A] != 0.0 or d[K.D_COAXIAL] > 0.5 or setup.delay_samples:
             raise RealTimeError("The real-time twin does not model a driver bandwidth, supply ripple, coaxial "
@@ -65,7 +77,7 @@ class TwinConfig:
                                                                       int(d[K.D_ADC_BITS])),
                    dac=(d[K.D_DAC_LO], d[K.D_DAC_HI], int(d[K.D_DAC_BITS])), sensor_volts=setup.sensor_unit == "V",
                    force_N=setup.force_N, mass_kg=setup.mass_kg, noise=setup.noise, faults=tuple(faults),
-                   silence_timeout_s=silence_timeout_s, seed=setup.scenario.seed)
+                   silence_timeout_s=silence_timeout_s, seed=setup.scenario.seed, clock_ppm=clock)
 
 
 class TwinPlant:
@@ -78,7 +90,7 @@ class TwinPlant:
         self.u_V, self.dac_clipped = self._dac(config.u_initial_V)
         driver = config.rig.driver
         self._zero_input_V = driver.input_for(0.0)
-        self._h = config.period_s / config.n_substeps
+        self._h = config.sample_period_s / config.n_substeps
         self._z_max = config.rig.z_max_m
         self.contact = 0
         self.driver_output = float(driver.output(self.u_V))
@@ -164,7 +176,7 @@ class TwinEndpoint:
 
     def __init__(self, config):
         self.config = config
-        self.period_ns = int(round(config.period_s * 1e9))
+        self.period_ns = int(round(config.sample_period_s * 1e9))
         self.plant = TwinPlant(config)
         self.sensor_faults = SensorFaults(config.faults, config.sensor_volts, config.adc[1], config.seed)
         self.link = LinkFaults(config.faults)
@@ -186,7 +198,7 @@ class TwinEndpoint:
     @property
     def time_s(self):
         """The plant's time: sample index times the period (s)."""
-        return self.k * self.config.period_s
+        return self.k * self.config.sample_period_s
 
     @property
     def next_deadline_ns(self):

@@ -1,0 +1,53 @@
+"""Pacing the host's deadlines by the samples it reads: a second-order phase-locked loop.
+
+The loop's deadlines are meant to fall ``phase_ns`` after the instant each sample was taken (HOST_PHASE of a
+period, :mod:`maglab.rt.backends`). A board that samples on its own timer (a microcontroller's crystal or ceramic
+resonator, off by 20-5,000 ppm) drifts away from the host's clock: 50 ppm moves a 10 ms period by a whole period
+in 200 s, and a host on a fixed schedule would then read each sample a period late or twice. The lock measures,
+at each new sample, how far the deadline sits from its intended phase (wrapped into one period, so the previous
+sample read before the next one arrived gives the same answer) and moves the schedule by
+
+    shift_k+1 = shift_k + rate_k+1 - KP e_k,    rate_k+1 = rate_k - KI e_k   (ns, per cycle),
+
+a double pole at POLE: the phase error of a constant clock-rate error goes to zero (type 2) in about 100
+cycles. With samples stamped on the host's own clock on a fixed grid (the dry twin, the emulator) the error is
+exactly zero and the schedule never moves.
+"""
+
+POLE = 0.95                      # the closed loop's double pole (per cycle)
+KP = 1.0 - POLE * POLE           # proportional gain on the phase error (1)
+KI = (1.0 - POLE) ** 2           # integral gain: the clock-rate estimate's update (1 per cycle)
+MAX_RATE = 0.02                  # the largest clock-rate error followed, a fraction of the period (2 %)
+
+
+class PhaseLock:
+    """The schedule's offset from a fixed grid of ``period_ns`` (ns), locked to deadlines ``phase_ns`` after the
+    samples' stamps (ns, host clock)."""
+
+    def __init__(self, period_ns, phase_ns):
+        self.period_ns = int(period_ns)
+        self.phase_ns = int(phase_ns)
+        self._shift_ns = 0.0   # the offset at cycle self._cycle
+        self._rate_ns = 0.0    # the offset's change per cycle: the sample clock's rate error times the period
+        self._cycle = 0
+        self._max_rate_ns = MAX_RATE * self.period_ns
+
+    def offset_ns(self, cycle):
+        """The offset (ns, an int) to add to cycle ``cycle``'s grid deadline."""
+        return round(self._shift_ns + self._rate_ns * (cycle - self._cycle))
+
+    def observe(self, cycle, deadline_ns, stamp_ns):
+        """Cycle ``cycle`` (deadline ``deadline_ns``) read a new sample stamped ``stamp_ns``; returns the phase
+        error (ns: positive when the deadline falls later after the sample than meant)."""
+        half = self.period_ns // 2
+        error = (deadline_ns - stamp_ns - self.phase_ns + half) % self.period_ns - half
+        shift = self._shift_ns + self._rate_ns * (cycle - self._cycle)
+        self._rate_ns = min(self._max_rate_ns, max(-self._max_rate_ns, self._rate_ns - KI * error))
+        self._shift_ns = shift - KP * error
+        self._cycle = cycle
+        return error
+
+    @property
+    def clock_ppm(self):
+        """The samples' clock rate error against the host's (ppm; positive: the samples come further apart)."""
+        return self._rate_ns / self.period_ns * 1e6

@@ -1,0 +1,99 @@
+"""Pacing the host by the samples' clock: the phase-locked loop alone against a board whose clock is off by up to
+2 %, then whole runs on the fake clock (the twin's sample clock off by +-3,000 ppm) on the thesis' rig at 100 Hz
+and on the Humusoft CE 152 (tests/rigs, not bundled) at its 1 kHz, with the lock and without it."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from maglab.rt import pacing
+from maglab.rt.backends import HOST_PHASE
+from maglab.rt.log import COLUMN, read_log
+from maglab.rt.pacing import MAX_RATE, PhaseLock
+from maglab.rt.session import execute, plan_run
+from maglab.sim.scenario import load_scenario
+from tests.conftest import RIGS_DIR, run_cli
+
+PERIOD_NS = 1_000_000
+LOCKED_CYCLES = 300   # the double pole at 0.95 has settled to rounding by then
+
+
+def _board_run(ppm, start_error, cycles=2000, noise_ns=0, seed=0):
+    """A host loop reading a board that samples every PERIOD_NS (1 + ppm 1e-6) on the host's clock (stamps with
+    ``noise_ns`` of jitter), its first deadline ``start_error`` periods off its intended phase: the index of the
+    sample each cycle read, the phase errors measured and the lock."""
+    rng = np.random.default_rng(seed)
+    lock = PhaseLock(PERIOD_NS, int(HOST_PHASE * PERIOD_NS))
+    board_period = PERIOD_NS * (1.0 + ppm * 1e-6)
+    origin = round(start_error * PERIOD_NS) + int(HOST_PHASE * PERIOD_NS)
+    read, errors, last = [], [], None
+    for k in range(cycles):
+        deadline = origin + k * PERIOD_NS + lock.offset_ns(k)
+        j = math.floor(deadline / board_period)
+        if j != last:
+            stamp = round(j * board_period + rng.uniform(-noise_ns, noise_ns))
+            errors.append(lock.observe(k, deadline, stamp))
+            last = j
+        read.append(j)
+    return np.array(read), np.array(errors, dtype=float), lock
+
+
+@settings(max_examples=60, deadline=None)
+@given(ppm=st.floats(-MAX_RATE * 1e6, MAX_RATE * 1e6), start_error=st.floats(-0.2, 0.2))
+def test_the_lock_reads_each_sample_once_and_settles_on_its_phase(ppm, start_error):
+    read, errors, lock = _board_run(ppm, start_error)
+    assert np.all(np.diff(read[1:]) == 1)          # from the second cycle on: no sample read twice, none skipped
+    assert np.max(np.abs(errors[LOCKED_CYCLES:])) <= 2.0   # ns: rounding of the integer deadlines
+    assert lock.clock_ppm == pytest.approx(ppm, abs=0.01)   # integer-ns stamps
+
+
+def test_stamp_jitter_moves_the_deadlines_by_a_fraction_of_it():
+    _, errors, lock = _board_run(50.0, 0.0, cycles=5000, noise_ns=20_000)   # 2 % of the period
+    assert np.std(errors[LOCKED_CYCLES:]) < 20_000 and lock.clock_ppm == pytest.approx(50.0, abs=500.0)
+
+
+SCENARIOS = {"default": ("default", 5.0), "ce152": (str(RIGS_DIR / "humusoft-ce152-step.toml"), 3.0)}
+
+
+def _dry_run(tmp_path, name, ppm):
+    scenario, duration = SCENARIOS[name]
+    plan = plan_run(load_scenario(scenario), duration_s=duration, twin_clock_ppm=ppm)
+    result = execute(plan, "dry", log_dir=tmp_path / f"{name}{ppm:+g}")
+    return plan, result, read_log(tmp_path / f"{name}{ppm:+g}")
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+@pytest.mark.parametrize("ppm", [3000.0, -3000.0])
+def test_a_run_follows_a_twin_whose_clock_is_off(tmp_path, name, ppm):
+    plan, result, rows = _dry_run(tmp_path, name, ppm)
+    period = plan.setup.period_s
+    timing = result["timing"]
+    assert timing["sample_clock_ppm"] == pytest.approx(ppm, abs=1e-3)
+    assert timing["period_mean_s"] == pytest.approx(period * (1 + ppm * 1e-6), rel=1e-5)   # lock-in after warm-up
+    age = rows[LOCKED_CYCLES:, COLUMN["sample_age_s"]]         # each deadline a quarter period after its sample
+    assert np.max(np.abs(age - HOST_PHASE * period)) < 1e-3 * period
+    assert result["cycles_held"] == 0 and not result["faults"] and result["samples_lost"] == 0
+    _, nominal, _ = _dry_run(tmp_path, name, 0.0)   # the plant runs the same step, 0.3 % slower or faster
+    assert result["metrics"]["settling_time_2pct_s"] == pytest.approx(nominal["metrics"]["settling_time_2pct_s"],
+                                                                      rel=0.01)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_without_the_lock_the_host_slides_through_the_samples(tmp_path, monkeypatch, name):
+    """The same drift on a fixed schedule (both gains 0): the deadlines cross the sample instants."""
+    monkeypatch.setattr(pacing, "KP", 0.0)
+    monkeypatch.setattr(pacing, "KI", 0.0)
+    plan, result, rows = _dry_run(tmp_path, name, 3000.0)
+    age = rows[LOCKED_CYCLES:, COLUMN["sample_age_s"]]
+    assert np.ptp(age) > 0.9 * plan.setup.period_s and result["cycles_held"] > 0
+
+
+@pytest.mark.parametrize("value", ["30000", "-20001", "nan"])
+def test_a_clock_error_beyond_2_percent_is_refused(capsys, tmp_path, value):
+    status, _, err = run_cli(capsys, "run", "--scenario", "default", "--twin-clock-ppm", value,
+                             "--log-dir", str(tmp_path / "out"))
+    assert status == 2 and "'--twin-clock-ppm' parameter of maglab run" in err and value in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
