@@ -12,19 +12,19 @@ from hypothesis import strategies as st
 from maglab.rt import pacing
 from maglab.rt.backends import HOST_PHASE
 from maglab.rt.log import COLUMN, read_log
-from maglab.rt.pacing import MAX_RATE, PhaseLock
+from maglab.rt.pacing import MAX_RATE, SETTLE_CYCLES, PhaseLock
 from maglab.rt.session import execute, plan_run
 from maglab.sim.scenario import load_scenario
 from tests.conftest import RIGS_DIR, run_cli
 
 PERIOD_NS = 1_000_000
-LOCKED_CYCLES = 300   # the double pole at 0.95 has settled to rounding by then
+LOCKED_CYCLES = SETTLE_CYCLES
 
 
 def _board_run(ppm, start_error, cycles=2000, noise_ns=0, seed=0):
     """A host loop reading a board that samples every PERIOD_NS (1 + ppm 1e-6) on the host's clock (stamps with
     ``noise_ns`` of jitter), its first deadline ``start_error`` periods off its intended phase: the index of the
-    sample each cycle read, the phase errors measured and the lock."""
+    sample each cycle read, the phase errors against the true sample instants (ns) and the lock."""
     rng = np.random.default_rng(seed)
     lock = PhaseLock(PERIOD_NS, int(HOST_PHASE * PERIOD_NS))
     board_period = PERIOD_NS * (1.0 + ppm * 1e-6)
@@ -34,8 +34,8 @@ def _board_run(ppm, start_error, cycles=2000, noise_ns=0, seed=0):
         deadline = origin + k * PERIOD_NS + lock.offset_ns(k)
         j = math.floor(deadline / board_period)
         if j != last:
-            stamp = round(j * board_period + rng.uniform(-noise_ns, noise_ns))
-            errors.append(lock.observe(k, deadline, stamp))
+            jitter = round(rng.uniform(-noise_ns, noise_ns))
+            errors.append(lock.observe(k, deadline, round(j * board_period) + jitter) + jitter)
             last = j
         read.append(j)
     return np.array(read), np.array(errors, dtype=float), lock
@@ -51,8 +51,10 @@ def test_the_lock_reads_each_sample_once_and_settles_on_its_phase(ppm, start_err
 
 
 def test_stamp_jitter_moves_the_deadlines_by_a_fraction_of_it():
-    _, errors, lock = _board_run(50.0, 0.0, cycles=5000, noise_ns=20_000)   # 2 % of the period
-    assert np.std(errors[LOCKED_CYCLES:]) < 20_000 and lock.clock_ppm == pytest.approx(50.0, abs=500.0)
+    noise = 20_000   # +-2 % of the period, uniform: 11.5 us standard deviation
+    _, errors, lock = _board_run(50.0, 0.0, cycles=5000, noise_ns=noise)
+    assert np.std(errors[LOCKED_CYCLES:]) < 0.5 * noise / math.sqrt(3)
+    assert lock.clock_ppm == pytest.approx(50.0, abs=10.0)
 
 
 SCENARIOS = {"default": ("default", 5.0), "ce152": (str(RIGS_DIR / "humusoft-ce152-step.toml"), 3.0)}

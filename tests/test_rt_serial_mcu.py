@@ -1,8 +1,9 @@
 """The serial backend against the generated firmware built for this machine: host loop (pyserial) <-> pseudo-
 terminal <-> maglab_fw_host <-> UDP <-> the emulator process (the twin). Each mode holds the ball for 5 s, then a
 'link' fault silences the host and the firmware latches the coil off within its timeout, seen in the twin's own
-samples. The board's clock is off (the emulator samples +-2,000 ppm from the host's clock: a 10 ms period
-drifts a whole period in the 5 s) and the host's deadlines follow it. Wall clock, loose bounds. The whole chain runs under SCHED_FIFO when permitted (the firmware and the
+samples. The board's crystal is off by +-2,000 ppm: the firmware's clock runs that much slow or fast and the
+emulator's samples come that much further apart or closer (a 10 ms period drifts a whole period in the 5 s);
+the host's deadlines follow them, through the MCU's echo of the host frames' arrival times. Wall clock, loose bounds. The whole chain runs under SCHED_FIFO when permitted (the firmware and the
 emulator, which stand for hardware of their own, at priority 30; the host loop at 20 with a 50 us spin, restored
 after the loop): on this shared 2-core VM with other test suites running (load average 7-9) the io mode's host loop
 at normal priority missed enough 10 ms deadlines (lateness p99 9 ms) to lose the thesis' marginal 100 Hz loop; under
@@ -47,7 +48,7 @@ STAND_IN_PRIORITY, HOST_PRIORITY, HOST_SPIN_US = 30, 20, 50.0
 SILENCE_MARGIN_S = 0.05      # loose wall-clock margin on top of the timeout and one period
 COIL_OFF_V = 0.05            # |coil voltage| below this is "off" (11.5 V in flight)
 MODES = ("io", "controller")
-BOARD_CLOCK_PPM = {"io": 2000.0, "controller": -2000.0}
+BOARD_CLOCK_PPM = {"io": 2000, "controller": -2000}   # the samples' period error; the firmware's clock: minus it
 LOCK_CYCLES = 300            # the host's pacing lock has settled (maglab.rt.pacing)
 MAX_AGE_SPREAD = 0.1         # of a period: the samples' age at the deadlines, p1 to p99 once locked
 
@@ -159,7 +160,8 @@ def test_pty_mcu_holds_the_ball_then_goes_coil_off_when_the_host_is_silent(rig, 
     tty.setraw(slave)
     trace = tmp_path / "trace.txt"
     firmware = subprocess.Popen([str(program), "--serial-fd", str(master), "--udp-fd", str(sock.fileno()),
-                                 "--twin-port", str(twin_port), "--trace", str(trace)],
+                                 "--twin-port", str(twin_port), "--trace", str(trace),
+                                 "--clock-ppm", str(-BOARD_CLOCK_PPM[mode])],
                                 pass_fds=(master, sock.fileno()))
     _real_time(firmware.pid)
     try:
@@ -171,7 +173,7 @@ def test_pty_mcu_holds_the_ball_then_goes_coil_off_when_the_host_is_silent(rig, 
         os.close(master)
         os.close(slave)
     period = plan.setup.period_s
-    timeout = plan.options.watchdog_s
+    timeout = plan.options.watchdog_s / (1.0 - BOARD_CLOCK_PPM[mode] * 1e-6)   # on the firmware's clock, off
     z0 = plan.setup.reference_m[0]
 
     # the host: 5 s of fresh cycles with the ball in the band, then the MCU's own latch is its first fault
@@ -181,7 +183,7 @@ def test_pty_mcu_holds_the_ball_then_goes_coil_off_when_the_host_is_silent(rig, 
     fresh = held[:, COLUMN["verdict"]] == FRESH
     assert np.mean(~fresh) <= MAX_HELD_FRACTION
     assert np.max(np.abs(held[fresh, COLUMN["measured_gap_m"]] - z0)) < GAP_BAND_M[mode]
-    assert result["timing"]["sample_clock_ppm"] == pytest.approx(BOARD_CLOCK_PPM[mode], abs=200.0)
+    assert result["timing"]["sample_clock_ppm"] == pytest.approx(BOARD_CLOCK_PPM[mode], abs=100.0)
     age = held[LOCK_CYCLES:, COLUMN["sample_age_s"]]   # without the lock it would sweep a whole period
     assert np.ptp(np.percentile(age, [1, 99])) < MAX_AGE_SPREAD * period
     first = result["faults"][0]

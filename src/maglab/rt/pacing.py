@@ -9,8 +9,9 @@ sample read before the next one arrived gives the same answer) and moves the sch
 
     shift_k+1 = shift_k + rate_k+1 - KP e_k,    rate_k+1 = rate_k - KI e_k   (ns, per cycle),
 
-a double pole at POLE: the phase error of a constant clock-rate error goes to zero (type 2) in about 100
-cycles. With samples stamped on the host's own clock on a fixed grid (the dry twin, the emulator) the error is
+a double pole at POLE: the phase error of a constant clock-rate error goes to zero (type 2) in about
+SETTLE_CYCLES cycles. The clock rate it reports is the least-squares slope of the schedule's offset over the
+cycles observed from then on (the rate state itself wanders with the stamps' jitter). With samples stamped on the host's own clock on a fixed grid (the dry twin, the emulator) the error is
 exactly zero and the schedule never moves.
 """
 
@@ -18,6 +19,7 @@ POLE = 0.95                      # the closed loop's double pole (per cycle)
 KP = 1.0 - POLE * POLE           # proportional gain on the phase error (1)
 KI = (1.0 - POLE) ** 2           # integral gain: the clock-rate estimate's update (1 per cycle)
 MAX_RATE = 0.02                  # the largest clock-rate error followed, a fraction of the period (2 %)
+SETTLE_CYCLES = 300              # cycles after which the lock has settled (to the stamps' rounding)
 
 
 class PhaseLock:
@@ -31,6 +33,7 @@ class PhaseLock:
         self._rate_ns = 0.0    # the offset's change per cycle: the sample clock's rate error times the period
         self._cycle = 0
         self._max_rate_ns = MAX_RATE * self.period_ns
+        self._fit = [0.0] * 5  # sums over the observations after SETTLE_CYCLES: n, x, x^2, y, x y (x = cycle - SETTLE)
 
     def offset_ns(self, cycle):
         """The offset (ns, an int) to add to cycle ``cycle``'s grid deadline."""
@@ -45,9 +48,20 @@ class PhaseLock:
         self._rate_ns = min(self._max_rate_ns, max(-self._max_rate_ns, self._rate_ns - KI * error))
         self._shift_ns = shift - KP * error
         self._cycle = cycle
+        if cycle >= SETTLE_CYCLES:
+            x, y, fit = cycle - SETTLE_CYCLES, self._shift_ns, self._fit
+            fit[0] += 1.0
+            fit[1] += x
+            fit[2] += x * x
+            fit[3] += y
+            fit[4] += x * y
         return error
 
     @property
     def clock_ppm(self):
-        """The samples' clock rate error against the host's (ppm; positive: the samples come further apart)."""
-        return self._rate_ns / self.period_ns * 1e6
+        """The samples' clock rate error against the host's (ppm; positive: the samples come further apart): the
+        slope of the schedule's offset since the lock settled, else (a short run) the lock's rate state."""
+        n, x, xx, y, xy = self._fit
+        spread = n * xx - x * x
+        rate = (n * xy - x * y) / spread if n >= 2 and spread > 0.0 else self._rate_ns
+        return rate / self.period_ns * 1e6

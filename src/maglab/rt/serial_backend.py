@@ -27,7 +27,9 @@ from maglab.validate import check_int, check_real
 MODES = ("io", "controller")
 OPEN_TIMEOUT_S = 5.0
 OPEN_SAMPLES = 20         # samples gathered on open, so the clock offset's minimum is a short latency
-OFFSET_LEAK_NS = 1000     # the MCU-to-host clock offset estimate may rise by this much per sample (clock drift)
+ECHO_WINDOW = 16          # the host frames (send time known, arrival echoed by the MCU) that set the clock offset
+SENT_RING = 256           # host frames whose send time is kept for the MCU's echo
+HOST_SEEN = P.STATUS_RUNNING | P.STATUS_HOST_SILENT | P.STATUS_HOST_SAFE   # the MCU has accepted a host frame
 MCU_LATCHED = P.STATUS_HOST_SILENT | P.STATUS_HOST_SAFE
 OWNER = "maglab run --backend serial"
 
@@ -65,8 +67,11 @@ class McuReading(Reading):
 
 class McuInbox:
     """Decodes the MCU's sample frames into an :class:`McuReading`, keeping only newer sequence numbers. The MCU's
-    microsecond stamps are unwrapped and mapped to the host clock by a running minimum of (receive time - stamp),
-    a lower bound on the line's latency that may rise by OFFSET_LEAK_NS per sample to follow clock drift."""
+    microsecond stamps are unwrapped and mapped to the host clock by ``offset_ns`` (host time - MCU time). Once
+    the MCU echoes host frames (the last one accepted and its arrival on the MCU's clock), the offset is the
+    largest (send time - arrival) of the last ECHO_WINDOW of them: each is the offset minus that frame's latency,
+    and the host knows its send times exactly, so the estimate follows a drifting MCU clock every cycle. Before
+    (on open, reading the line every 0.2 ms) it is the smallest (receive time - stamp): the offset plus a latency."""
 
     def __init__(self):
         self.reading = McuReading()
@@ -75,6 +80,25 @@ class McuInbox:
         self.signature = None
         self.mcu_rejected = 0
         self._mcu_us = self._raw_us = self.offset_ns = None
+        self._sent_seq, self._sent_ns = [-1] * SENT_RING, [0] * SENT_RING
+        self._echoes, self._echo_seq = [-math.inf] * ECHO_WINDOW, None
+        self.echoes = 0
+
+    def sent(self, seq, now_ns):
+        """The host sent its frame ``seq`` at ``now_ns``."""
+        self._sent_seq[seq % SENT_RING], self._sent_ns[seq % SENT_RING] = seq, now_ns
+
+    def _echo(self, host_seq, host_rx_us, stamp_us, mcu_ns):
+        """Take the MCU's echo of host frame ``host_seq`` (arrived at ``host_rx_us`` on its clock) into the offset."""
+        slot = host_seq % SENT_RING
+        if host_seq == self._echo_seq or self._sent_seq[slot] != host_seq:
+            return
+        self._echo_seq = host_seq
+        delta = (host_rx_us - stamp_us) % SEQ_MODULUS
+        rx_ns = mcu_ns + 1000 * (delta - SEQ_MODULUS if delta >= SEQ_MODULUS // 2 else delta)
+        self._echoes[self.echoes % ECHO_WINDOW] = self._sent_ns[slot] - rx_ns
+        self.echoes += 1
+        self.offset_ns = max(self._echoes)
 
     def _unwrap_ns(self, stamp_us):
         if self._raw_us is None:
@@ -91,10 +115,14 @@ class McuInbox:
                 self.foreign += 1
                 continue
             self.received += 1
-            stamp_us, sensor, current_A, command_V, status, firmware, rejected = P.SAMPLE.unpack(frame.payload)
+            stamp_us, sensor, current_A, command_V, status, firmware, rejected, host_seq, host_rx_us = \
+                P.SAMPLE.unpack(frame.payload)
             mcu_ns = self._unwrap_ns(stamp_us)
-            offset = received_ns - mcu_ns
-            self.offset_ns = offset if self.offset_ns is None else min(self.offset_ns + OFFSET_LEAK_NS, offset)
+            if status & HOST_SEEN:
+                self._echo(host_seq, host_rx_us, stamp_us, mcu_ns)
+            if not self.echoes:
+                offset = received_ns - mcu_ns
+                self.offset_ns = offset if self.offset_ns is None else min(self.offset_ns, offset)
             r = self.reading
             if r.seq >= 0:
                 gap = sequence_gap(r.seq, frame.seq)
@@ -191,11 +219,14 @@ class SerialBackend:
             self.supervisor.trip("mcu_safe", self._cycle, now_ns, f"the MCU latched the coil off ({why})")
         return r
 
-    def _send(self, kind, payload):
+    def _send(self, kind, payload, now_ns=None):
         """Write one frame without blocking (pyserial's non-blocking write retries a full line forever, which would
         hang the loop under its write lock): a full line drops it (``frames_dropped``), a partial write counts as
-        ``short_writes`` (the MCU rejects the remnant by its CRC)."""
+        ``short_writes`` (the MCU rejects the remnant by its CRC). ``now_ns``: the send time, kept for the MCU's
+        echo (None: not kept)."""
         data = encode_frame(kind, self._tx_seq, payload)
+        if now_ns is not None:
+            self.inbox.sent(self._tx_seq, now_ns)
         self._tx_seq = (self._tx_seq + 1) % SEQ_MODULUS
         try:
             if os.write(self._port.fd, data) != len(data):
@@ -216,12 +247,12 @@ class SerialBackend:
             return
         answered = max(self.inbox.reading.seq, 0)
         if self.supervisor.latched:
-            self._send(P.KIND_SAFE, b"")
+            self._send(P.KIND_SAFE, b"", now_ns)
         elif self.options.mode == "io":
-            self._send(P.KIND_COMMAND, P.HOST.pack(answered, command_V))
+            self._send(P.KIND_COMMAND, P.HOST.pack(answered, command_V), now_ns)
         else:   # the MCU uses it from its next sample on, the host's cycle + 1
             r = self.reference_m
-            self._send(P.KIND_REFERENCE, P.HOST.pack(answered, r[min(cycle + 1, r.size - 1)]))
+            self._send(P.KIND_REFERENCE, P.HOST.pack(answered, r[min(cycle + 1, r.size - 1)]), now_ns)
 
     def health(self):
         status = self.inbox.reading.status
@@ -232,7 +263,7 @@ class SerialBackend:
                 "short_writes": self.short_writes,
                 "mcu_mode": self.options.mode, "mcu_status": status,
                 "mcu_status_bits": [name for name, bit in P.STATUS_BITS.items() if status & bit],
-                "mcu_frames_rejected": self.inbox.mcu_rejected,
+                "mcu_frames_rejected": self.inbox.mcu_rejected, "mcu_echoes": self.inbox.echoes,
                 "mcu_signature": None if self.inbox.signature is None else f"0x{self.inbox.signature:04X}"}
 
     def close(self):

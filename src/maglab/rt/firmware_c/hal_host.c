@@ -6,8 +6,11 @@
  * CLOCK_MONOTONIC):  T t_us seq sensor current_A true_gap_m driver_output contact status   (a twin sample)
  *                    A t_us command_V                                                     (an actuator write)
  *                    H t_us kind seq                                                      (a valid host frame)
+ * --clock-ppm X makes the firmware's clock (hal_micros) run X ppm fast (negative: slow), as a board's crystal;
+ * the twin's sample clock is the emulator's (maglab emulate --twin-clock-ppm).
  *
  * usage: maglab_fw_host (--serial-fd N | --serial PATH) (--udp-fd N | --udp-port P) --twin-port P [--trace PATH]
+ *        [--clock-ppm X]
  */
 #define _DEFAULT_SOURCE
 #include <arpa/inet.h>
@@ -39,6 +42,7 @@ static FILE *trace;
 static uint8_t rx[512];
 static size_t rx_length, rx_position;
 static mf_decoder host_frames;   /* a second decoder over the received bytes, for the trace only */
+static double clock_rate = 1.0;  /* the firmware's microseconds per true microsecond (--clock-ppm) */
 
 static int have_sample, tick_pending;
 static uint32_t twin_seq, command_seq;
@@ -54,7 +58,7 @@ static uint64_t now_us64(void)
 
 uint32_t hal_micros(void)
 {
-    return (uint32_t)now_us64();
+    return (uint32_t)(uint64_t)((double)now_us64() * clock_rate);
 }
 
 static uint64_t get_u64(const uint8_t *p)
@@ -198,7 +202,7 @@ void hal_idle(uint32_t max_us)
 static void usage(const char *why)
 {
     fprintf(stderr, "maglab_fw_host: %s\nusage: maglab_fw_host (--serial-fd N | --serial PATH) "
-                    "(--udp-fd N | --udp-port P) --twin-port P [--trace PATH]\n", why);
+                    "(--udp-fd N | --udp-port P) --twin-port P [--trace PATH] [--clock-ppm X]\n", why);
     exit(2);
 }
 
@@ -258,6 +262,8 @@ int main(int argc, char **argv)
             twin_fd = bind_udp(number(argv[i], argv[i + 1], 1, 65535));
         } else if (strcmp(argv[i], "--twin-port") == 0) {
             twin_port = number(argv[i], argv[i + 1], 1, 65535);
+        } else if (strcmp(argv[i], "--clock-ppm") == 0) {
+            clock_rate = 1.0 + 1e-6 * (double)number(argv[i], argv[i + 1], -20000, 20000);
         } else if (strcmp(argv[i], "--trace") == 0) {
             trace = fopen(argv[i + 1], "w");
             if (!trace) {

@@ -81,6 +81,7 @@ static void handle(const mf_frame *f)
     if (f->kind == FW_KIND_SAFE) {
         host_seen = 1;
         host_seq = f->seq;
+        last_host_us = hal_micros();
         latch_safe(FW_STATUS_HOST_SAFE);
         return;
     }
@@ -90,7 +91,7 @@ static void handle(const mf_frame *f)
     }
     host_seen = 1;
     host_seq = f->seq;
-    last_host_us = hal_micros();
+    last_host_us = hal_micros();   /* the arrival: a poll loop reads the line at once */
     if (state == FW_SAFE) {
         return;
     }
@@ -120,6 +121,8 @@ static void send_sample(uint32_t stamp_us, double sensor, double current_A, uint
     payload[16] = status;
     mf_put_u16(payload + 17, FW_SIGNATURE);
     mf_put_u16(payload + 19, (uint16_t)(decoder.rejected + stale_commands));
+    mf_put_u32(payload + 21, host_seq);       /* the last host frame accepted, and when (the host's clock offset) */
+    mf_put_u32(payload + 25, last_host_us);
     hal_serial_write(wire, mf_encode(FW_KIND_SAMPLE, seq, payload, FW_SAMPLE_PAYLOAD_BYTES, wire));
     ++seq;
 }
