@@ -3,6 +3,11 @@ rig's 100 Hz (scenario default), the emulator running as another process on the 
 
     python bench/rt_timing.py [--duration 60] [--fifo PRIO] [--cpu N] [--normal] [--no-mlock] [--spin-us US]
                               [--halt-poll-us US | --no-halt-poll] [--only 1khz|100hz] [--no-baseline]
+                              [--scenario SCENARIO] [--twin-clock-ppm PPM]
+
+``--scenario`` times that scenario (a bundled name or a TOML path, e.g. tests/rigs/humusoft-ce152-step.toml, a
+rig of another lab at its own 1 kHz) instead of the two rates; ``--twin-clock-ppm`` runs the emulator's sample
+clock that far off (a board's crystal; the loop's deadlines follow it).
 
 Scheduling: as ``maglab run`` with a real-time backend, by default the loop asks for SCHED_FIFO 50 on the last CPU
 and mlockall, the emulator for SCHED_FIFO 49 on the others, and on a KVM guest with the haltpoll cpuidle driver
@@ -139,7 +144,8 @@ def render(s):
         f"lateness p50 {_us(t['jitter_p50_s'])}, p99.9 {_us(t['jitter_p999_s'])}, max {_us(t['jitter_max_s'])}; "
         f"period p99 - T {_us(s['period_p99_minus_T_s'])}; execution p99 {_us(t['execution_p99_s'])}, max "
         f"{_us(t['execution_max_s'])}; {t['overruns_after_warmup']} overruns after warm-up "
-        f"({t['overruns']} and {t['missed_cycles']} missed in all); {s['cycles_held']} held cycles",
+        f"({t['overruns']} and {t['missed_cycles']} missed in all); {s['cycles_held']} held cycles; the samples' "
+        f"clock {t['sample_clock_ppm']:+.4g} ppm from the host's (deadlines paced to it)",
         f"loop thread context switches per cycle: voluntary {s['voluntary_switches_per_cycle']:.3f}, "
         f"involuntary {s['involuntary_switches_per_cycle']:.3f}; load average before "
         f"{s['load_average_before']:.2f}, after {s['load_average_after']:.2f}; " + _steal_text(s["steal_s"]),
@@ -185,6 +191,8 @@ def main():
     parser.add_argument("--spin-us", type=float, default=None, help="default: max(300 us, a tenth of the period)")
     parser.add_argument("--only", choices=sorted(RATES))
     parser.add_argument("--no-baseline", action="store_true", help="skip the plain-loop baseline")
+    parser.add_argument("--scenario", help="time this scenario instead of the two rates")
+    parser.add_argument("--twin-clock-ppm", type=float, default=0.0, help="the emulator's sample clock error (ppm)")
     args = parser.parse_args()
     lock_memory = not (args.normal or args.no_mlock)
     if args.normal or args.no_halt_poll:
@@ -195,11 +203,13 @@ def main():
     baselines = [] if args.no_baseline else [None] + ([args.halt_poll_us] if args.halt_poll_us is not None else [])
     for halt_poll_us in baselines:   # the machine's setting, then the runs'
         results.append(baseline(args.duration, halt_poll_us))
-    for rate, scenario in RATES.items():
+    runs = {"scenario": args.scenario} if args.scenario else RATES
+    for rate, scenario in runs.items():
         if args.only and rate != args.only:
             continue
         plan = plan_run(load_scenario(scenario), duration_s=args.duration, fifo_priority=args.fifo, cpu=args.cpu,
-                        lock_memory=lock_memory, spin_us=args.spin_us, halt_poll_us=args.halt_poll_us)
+                        lock_memory=lock_memory, spin_us=args.spin_us, halt_poll_us=args.halt_poll_us,
+                        twin_clock_ppm=args.twin_clock_ppm)
         load_before, steal_before = os.getloadavg()[0], steal_s()
         with tempfile.TemporaryDirectory() as folder:
             result = execute(plan, "emulator", log_dir=Path(folder) / "log")

@@ -126,6 +126,9 @@ BAD = {
     "cpu": ("[controller]\nscenario = 'default'\n[timing]\ncpu = -1\n", "'timing.cpu'"),
     "toml": ("[controller\nscenario = 'default'\n", "not valid TOML"),
     "soft start": ("[controller]\nscenario = 'default'\n[soft_start]\nlift_off_s = -2\n", "'soft_start.lift_off_s'"),
+    "serial mode": ("[controller]\nscenario = 'default'\n[serial]\nmode = 'both'\n", "'serial.mode'"),
+    "serial baud": ("[controller]\nscenario = 'default'\n[serial]\nbaud = 9.6\n", "'serial.baud'"),
+    "serial key": ("[controller]\nscenario = 'default'\n[serial]\ndevice = '/dev/ttyACM0'\n", "serial.device"),
 }
 
 
@@ -137,6 +140,18 @@ def test_bad_run_file_is_one_line_naming_the_field(tmp_path, capsys, case):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and field in err, err
     assert not (tmp_path / "log").exists()
+
+
+def test_the_serial_table_names_the_line_and_flags_override_it(tmp_path, capsys):
+    """The run file's [serial] port is the one opened (here a device that does not exist: named, exit 2, no
+    samples written); --port replaces it."""
+    path = write(tmp_path, "[controller]\nscenario = 'default'\n[run]\nbackend = 'serial'\nlog_dir = 'log'\n"
+                           f"[serial]\nport = '{tmp_path / 'ttyFILE'}'\nmode = 'controller'\nbaud = 115200\n")
+    for extra, named in (([], "ttyFILE"), (["--port", str(tmp_path / "ttyFLAG")], "ttyFLAG")):
+        assert main(["run", path, *extra]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "could not be opened" in err and named in err, err
+        assert not any((tmp_path / "log").glob("samples*"))
 
 
 def test_no_run_file_and_no_scenario_is_an_error(capsys):

@@ -9,6 +9,7 @@ from maglab.cli.common import add_json_flag, emit
 from maglab.rt.emulator import LOOPBACK, serve
 from maglab.rt.errors import RealTimeError
 from maglab.rt.faults import FAULT_KINDS
+from maglab.rt.firmware import DEFAULT_BAUD
 from maglab.rt.log import FORMATS
 from maglab.rt.runfile import load_run_file
 from maglab.rt.serial_backend import MODES, check_serial, serial_options
@@ -67,7 +68,10 @@ def _run(args):
         if flag is not None:
             loop_options[key] = flag
     backend = _given(args.backend, spec and spec.backend, "dry")
-    serial = serial_options(backend, args.port, args.mcu_mode, args.baud)
+    line = spec.serial if spec and backend == "serial" else {}
+    serial = serial_options(backend, _given(args.port, line.get("port")),
+                            _given(args.mcu_mode, line.get("mode"), "io"),
+                            _given(args.baud, line.get("baud"), DEFAULT_BAUD))
     if backend != "dry" and not (args.normal or (spec and spec.normal)):
         loop_options = {**REALTIME_SCHEDULING, **loop_options}
     plan = plan_run(scenario, duration_s=_given(args.duration, spec and spec.duration_s),
@@ -123,10 +127,10 @@ def register(subparsers):
                         help="dry: the twin in simulated time; emulator: the twin in real time in another "
                              "process over UDP on 127.0.0.1; serial: a microcontroller running 'maglab firmware'")
     parser.add_argument("--port", metavar="DEVICE", help="the microcontroller's serial device (--backend serial)")
-    parser.add_argument("--mcu-mode", choices=MODES, default="io",
+    parser.add_argument("--mcu-mode", choices=MODES,
                         help="io: the MCU does the I/O, the host the controller; controller: the MCU runs the "
                              "controller, the host sends the reference and supervises (default io)")
-    parser.add_argument("--baud", type=int, default=1_000_000, help="serial line speed (default 1000000)")
+    parser.add_argument("--baud", type=int, help=f"serial line speed (default {DEFAULT_BAUD})")
     parser.add_argument("--log-dir", metavar="DIR", help="log folder (default: maglab-runs/SCENARIO-BACKEND-TIME)")
     parser.add_argument("--log-format", choices=FORMATS)
     parser.add_argument("--warmup", type=int, metavar="N",

@@ -12,6 +12,7 @@ Tables and keys (every key optional except ``controller.scenario``; docs/real-ti
   ``overrun_consecutive``, ``overrun_per_second``, ``normal`` (no real-time scheduling by default).
 - ``[limits]`` the output and coil limits and ``[supervisor]`` the checks: :class:`SafetyLimits` fields.
 - ``[soft_start]`` ``lift_off_s``, ``landing_s``, ``settle_s``.
+- ``[serial]`` (backend ``serial``) ``port`` (the device), ``mode`` (``io`` or ``controller``), ``baud``.
 
 Paths are relative to the run file's folder. Every error names the table, the key and the value.
 """
@@ -27,6 +28,7 @@ from maglab.errors import MaglabError
 from maglab.rt.errors import RealTimeError
 from maglab.rt.faults import parse_fault
 from maglab.rt.log import FORMATS
+from maglab.rt.serial_backend import MODES
 from maglab.rt.session import BACKENDS
 from maglab.rt.softstart import SoftStart
 from maglab.rt.supervisor import SafetyLimits
@@ -44,7 +46,8 @@ TIMING_KEYS = {"spin_us": "real", "fifo_priority": "int", "cpu": "int", "lock_me
 RUN_KEYS = ("backend", "duration_s", "until_stopped", "period_s", "warmup_cycles", "log_dir", "log_format",
             "faults")
 TABLES = {"controller": ("scenario", "design", "discretized"), "run": RUN_KEYS, "timing": tuple(TIMING_KEYS),
-          "limits": LIMIT_KEYS, "supervisor": SUPERVISOR_KEYS, "soft_start": ("lift_off_s", "landing_s", "settle_s")}
+          "limits": LIMIT_KEYS, "supervisor": SUPERVISOR_KEYS, "soft_start": ("lift_off_s", "landing_s", "settle_s"),
+          "serial": ("port", "mode", "baud")}
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,7 @@ class RunFile:
     normal: bool              # timing.normal: no real-time scheduling by default (maglab run --normal)
     limits: dict              # SafetyLimits fields
     soft_start: SoftStart | None
+    serial: dict              # [serial] port, mode, baud as given (the CLI's flags and defaults fill the rest)
 
 
 class _Reader:
@@ -132,6 +136,18 @@ def _controller(reader, table, scenario):
             reader.fail("run.period_s", f"the discretized controller's period ({deq.period_s:g} s)", period)
         return scenario, deq
     return scenario, None
+
+
+def _serial(reader, table):
+    """The [serial] table's values, checked."""
+    out = {}
+    if "port" in table:
+        out["port"] = reader.check("serial.port", table["port"], "str")
+    if "mode" in table:
+        out["mode"] = check_choice(table["mode"], "serial.mode", reader.owner, MODES, RealTimeError)
+    if "baud" in table:
+        out["baud"] = reader.check("serial.baud", table["baud"], "int", minimum=300)
+    return out
 
 
 def load_run_file(path):
@@ -202,6 +218,7 @@ def load_run_file(path):
             elif isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
                 reader.fail(f"{table_name}.{key}", "a number (inf allowed where a check may be off)", value)
             limits[key] = value
+    serial = _serial(reader, reader.table("serial"))
     soft = reader.table("soft_start")
     soft_start = SoftStart(**{k: reader.check(f"soft_start.{k}", v, "real", minimum=0.0) for k, v in soft.items()}) \
         if soft else None
@@ -212,4 +229,4 @@ def load_run_file(path):
                    log_dir=path.parent / reader.check("run.log_dir", run["log_dir"], "str") if "log_dir" in run
                    else None, log_format=log_format, faults=faults, loop_options=options,
                    normal=reader.check("timing.normal", timing.get("normal", False), "bool"), limits=limits,
-                   soft_start=soft_start)
+                   soft_start=soft_start, serial=serial)
