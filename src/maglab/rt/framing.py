@@ -126,10 +126,13 @@ class FrameDecoder:
         return frames
 
 
+def wrapped_difference(a, b):
+    """a - b for two counters that wrap at SEQ_MODULUS (2**32), taken as the nearest (signed) difference."""
+    delta = (a - b) % SEQ_MODULUS
+    return delta - SEQ_MODULUS if delta >= SEQ_MODULUS // 2 else delta
+
+
 def sequence_gap(previous, current):
     """How many frames were skipped between sequence numbers ``previous`` and ``current`` (mod 2**32):
     0 for the next one, negative for an old or duplicated frame (as a signed 32-bit difference minus one)."""
-    delta = (current - previous) % SEQ_MODULUS
-    if delta >= SEQ_MODULUS // 2:
-        delta -= SEQ_MODULUS
-    return delta - 1
+    return wrapped_difference(current, previous) - 1

@@ -21,7 +21,7 @@ from maglab.rt.backends import HOST_PHASE, Reading
 from maglab.rt.errors import RealTimeError
 from maglab.rt.faults import LinkFaults
 from maglab.rt.firmware import DEFAULT_BAUD, FirmwareDesign, signature
-from maglab.rt.framing import SEQ_MODULUS, FrameDecoder, encode_frame, sequence_gap
+from maglab.rt.framing import SEQ_MODULUS, FrameDecoder, encode_frame, sequence_gap, wrapped_difference
 from maglab.validate import check_int, check_real
 
 MODES = ("io", "controller")
@@ -94,8 +94,7 @@ class McuInbox:
         if host_seq == self._echo_seq or self._sent_seq[slot] != host_seq:
             return
         self._echo_seq = host_seq
-        delta = (host_rx_us - stamp_us) % SEQ_MODULUS
-        rx_ns = mcu_ns + 1000 * (delta - SEQ_MODULUS if delta >= SEQ_MODULUS // 2 else delta)
+        rx_ns = mcu_ns + 1000 * wrapped_difference(host_rx_us, stamp_us)
         self._echoes[self.echoes % ECHO_WINDOW] = self._sent_ns[slot] - rx_ns
         self.echoes += 1
         self.offset_ns = max(self._echoes)
@@ -104,8 +103,7 @@ class McuInbox:
         if self._raw_us is None:
             self._mcu_us = stamp_us
         else:
-            delta = (stamp_us - self._raw_us) % SEQ_MODULUS
-            self._mcu_us += delta - SEQ_MODULUS if delta >= SEQ_MODULUS // 2 else delta
+            self._mcu_us += wrapped_difference(stamp_us, self._raw_us)
         self._raw_us = stamp_us
         return self._mcu_us * 1000
 
