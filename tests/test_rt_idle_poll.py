@@ -1,5 +1,6 @@
 """The guest's idle polling around a run (maglab.rt.idle_poll): set for the run, the old value put back, refusals
-stated, bad values refused; on a file standing in for /sys/module/haltpoll/parameters/guest_halt_poll_ns."""
+stated, bad values refused; on files standing in for /sys/module/haltpoll/parameters/guest_halt_poll_ns and
+/sys/devices/system/cpu/cpuidle/current_driver."""
 
 import pytest
 
@@ -9,30 +10,50 @@ from maglab.rt.runfile import load_run_file
 from maglab.rt.runner import RunOptions
 
 
-def test_a_run_sets_the_polling_and_says_what_it_replaced(tmp_path):
+@pytest.fixture
+def haltpoll(tmp_path):
+    """A cpuidle driver file that says haltpoll."""
+    driver = tmp_path / "current_driver"
+    driver.write_text("haltpoll\n")
+    return driver
+
+
+def test_a_run_sets_the_polling_and_says_what_it_replaced(tmp_path, haltpoll):
     knob = tmp_path / "guest_halt_poll_ns"
     knob.write_text("0\n")
-    restore, phrase = apply_halt_poll(1000.0, knob)
+    restore, phrase = apply_halt_poll(1000.0, knob, haltpoll)
     assert read_halt_poll_ns(knob) == 1_000_000 and restore == 0
     assert phrase == "guest halt polling 1000 us for the run (was 0 us)"
     assert write_halt_poll_ns(restore, knob) is None and read_halt_poll_ns(knob) == 0
 
 
-def test_unrequested_polling_is_left_and_reported(tmp_path):
+def test_unrequested_polling_is_left_and_reported(tmp_path, haltpoll):
     knob = tmp_path / "guest_halt_poll_ns"
     knob.write_text("200000\n")
-    assert apply_halt_poll(None, knob) == (None, "guest halt polling 200 us (the machine's)")
+    assert apply_halt_poll(None, knob, haltpoll) == (None, "guest halt polling 200 us (the machine's)")
     assert read_halt_poll_ns(knob) == 200_000
 
 
-def test_a_machine_without_haltpoll_or_without_permission_says_so(tmp_path):
+def test_without_the_haltpoll_driver_the_parameter_is_left_and_the_refusal_stated(tmp_path):
+    """The parameter exists but no haltpoll driver idles the CPUs (this VM on some boots): nothing is written."""
+    knob, driver = tmp_path / "guest_halt_poll_ns", tmp_path / "current_driver"
+    knob.write_text("200000\n")
+    driver.write_text("none\n")
+    assert apply_halt_poll(1000.0, knob, driver) == (
+        None, "no guest halt polling set (1000 us refused: the cpuidle driver is 'none', not haltpoll)")
+    assert apply_halt_poll(None, knob, driver) == (None, "no guest halt polling (the cpuidle driver is 'none', "
+                                                         "not haltpoll)")
+    assert read_halt_poll_ns(knob) == 200_000
+
+
+def test_a_machine_without_haltpoll_or_without_permission_says_so(tmp_path, haltpoll):
     missing = tmp_path / "absent"
-    assert apply_halt_poll(1000.0, missing) == (None, "no guest halt polling set (1000 us refused: not a haltpoll "
-                                                      "guest)")
-    assert apply_halt_poll(None, missing) == (None, "")
+    assert apply_halt_poll(1000.0, missing, haltpoll) == (None, "no guest halt polling set (1000 us refused: not a "
+                                                                "haltpoll guest)")
+    assert apply_halt_poll(None, missing, haltpoll) == (None, "")
     refusing = "/proc/self/oom_score"   # an integer nobody may write, root included: stands for a refused knob
     before = read_halt_poll_ns(refusing)
-    restore, phrase = apply_halt_poll(1000.0, refusing)
+    restore, phrase = apply_halt_poll(1000.0, refusing, haltpoll)
     assert restore is None and phrase.startswith("no guest halt polling set (1000 us refused: ")
     assert phrase.endswith(f", {before / 1e3:g} us kept)")
 
