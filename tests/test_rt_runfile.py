@@ -66,6 +66,15 @@ def test_flags_override_the_run_file(tmp_path, capsys):
     assert not (tmp_path / "log").exists()
 
 
+def test_the_twin_clock_error_comes_from_the_run_file_or_the_flag(tmp_path, capsys):
+    path = write(tmp_path, "[controller]\nscenario = 'default'\n[run]\nduration_s = 5.0\ntwin_clock_ppm = 2500\n"
+                           "log_dir = 'log'\n")
+    _, data = run_json(capsys, path)
+    assert data["timing"]["sample_clock_ppm"] == pytest.approx(2500.0, abs=0.01)
+    _, data = run_json(capsys, path, "--twin-clock-ppm", "-1000", "--log-dir", str(tmp_path / "flag"))
+    assert data["timing"]["sample_clock_ppm"] == pytest.approx(-1000.0, abs=0.01)
+
+
 def test_discretized_controller_json_runs_as_the_scenario_controller(tmp_path, capsys):
     """The scenario's own difference equation saved as JSON and named in [controller] gives the same run;
     its period becomes the run's."""
@@ -126,6 +135,7 @@ BAD = {
     "cpu": ("[controller]\nscenario = 'default'\n[timing]\ncpu = -1\n", "'timing.cpu'"),
     "toml": ("[controller\nscenario = 'default'\n", "not valid TOML"),
     "soft start": ("[controller]\nscenario = 'default'\n[soft_start]\nlift_off_s = -2\n", "'soft_start.lift_off_s'"),
+    "twin clock": ("[controller]\nscenario = 'default'\n[run]\ntwin_clock_ppm = 1e6\n", "'run.twin_clock_ppm'"),
     "serial mode": ("[controller]\nscenario = 'default'\n[serial]\nmode = 'both'\n", "'serial.mode'"),
     "serial baud": ("[controller]\nscenario = 'default'\n[serial]\nbaud = 9.6\n", "'serial.baud'"),
     "serial key": ("[controller]\nscenario = 'default'\n[serial]\ndevice = '/dev/ttyACM0'\n", "serial.device"),

@@ -78,7 +78,7 @@ def _run(args):
                     faults=args.fault if args.fault else (spec.faults if spec else ()),
                     warmup_cycles=_given(args.warmup, spec and spec.warmup_cycles, DEFAULT_WARMUP),
                     soft_start=spec and spec.soft_start, limits=spec and spec.limits, controller=controller,
-                    twin_clock_ppm=args.twin_clock_ppm, **loop_options)
+                    twin_clock_ppm=_given(args.twin_clock_ppm, spec and spec.twin_clock_ppm, 0.0), **loop_options)
     if serial is not None:
         check_serial(plan, serial)
     result = execute(plan, backend, serial=serial,
@@ -93,7 +93,7 @@ def _run(args):
 
 def _emulate(args):
     plan = plan_run(load_scenario(args.scenario), duration_s=args.duration, faults=args.fault or (),
-                    twin_clock_ppm=args.twin_clock_ppm)
+                    twin_clock_ppm=args.twin_clock_ppm or 0.0)
     sys.stderr.write(f"maglab emulate: {plan.setup.scenario.name} on UDP {LOOPBACK}:{args.port}, samples to "
                      f"{LOOPBACK}:{args.host_port}; Ctrl-C stops\n")
     try:
@@ -108,7 +108,7 @@ def _add_common(parser, scenario_required=True):
     parser.add_argument("--duration", type=float, metavar="S", help="run length in s (default: the scenario's)")
     parser.add_argument("--fault", action="append", metavar="KIND@TIME_S[:VALUE]",
                         help="inject a fault (repeatable); KIND one of " + ", ".join(FAULT_KINDS))
-    parser.add_argument("--twin-clock-ppm", type=float, default=0.0, metavar="PPM",
+    parser.add_argument("--twin-clock-ppm", type=float, metavar="PPM",
                         help="the twin's sample clock error in ppm (a board's crystal: its samples come "
                              "T (1 + PPM 1e-6) apart; the host's deadlines follow them), default 0")
 

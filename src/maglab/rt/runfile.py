@@ -7,7 +7,8 @@ Tables and keys (every key optional except ``controller.scenario``; docs/real-ti
   the controller), and at most one of ``design`` (a named design, see :mod:`maglab.sim.designs`) or
   ``discretized`` (a difference-equation JSON, as written by ``maglab discretize --c-out``).
 - ``[run]`` ``backend``, ``duration_s`` or ``until_stopped = true``, ``period_s`` (replaces the scenario's),
-  ``warmup_cycles``, ``log_dir``, ``log_format``, ``faults`` (a list of "KIND@TIME_S[:VALUE]").
+  ``warmup_cycles``, ``log_dir``, ``log_format``, ``faults`` (a list of "KIND@TIME_S[:VALUE]"), ``twin_clock_ppm``
+  (the twin's sample clock error, a board's crystal rehearsed).
 - ``[timing]`` ``spin_us``, ``fifo_priority``, ``cpu``, ``lock_memory``, ``halt_poll_us``, ``watchdog_ms``,
   ``overrun_consecutive``, ``overrun_per_second``, ``normal`` (no real-time scheduling by default).
 - ``[limits]`` the output and coil limits and ``[supervisor]`` the checks: :class:`SafetyLimits` fields.
@@ -31,6 +32,7 @@ from maglab.rt.log import FORMATS
 from maglab.rt.serial_backend import MODES
 from maglab.rt.session import BACKENDS
 from maglab.rt.softstart import SoftStart
+from maglab.rt.twin import MAX_CLOCK_PPM
 from maglab.rt.supervisor import SafetyLimits
 from maglab.sim.designs import DESIGN_NAMES, design_controller
 from maglab.sim.scenario import load_scenario
@@ -44,7 +46,7 @@ SUPERVISOR_KEYS = tuple(f.name for f in fields(SafetyLimits) if f.name not in LI
 TIMING_KEYS = {"spin_us": "real", "fifo_priority": "int", "cpu": "int", "lock_memory": "bool",
                "halt_poll_us": "real", "watchdog_ms": "real", "overrun_consecutive": "int", "overrun_per_second": "int", "normal": "bool"}
 RUN_KEYS = ("backend", "duration_s", "until_stopped", "period_s", "warmup_cycles", "log_dir", "log_format",
-            "faults")
+            "faults", "twin_clock_ppm")
 TABLES = {"controller": ("scenario", "design", "discretized"), "run": RUN_KEYS, "timing": tuple(TIMING_KEYS),
           "limits": LIMIT_KEYS, "supervisor": SUPERVISOR_KEYS, "soft_start": ("lift_off_s", "landing_s", "settle_s"),
           "serial": ("port", "mode", "baud")}
@@ -64,6 +66,7 @@ class RunFile:
     log_dir: Path | None
     log_format: str | None
     faults: tuple
+    twin_clock_ppm: float | None
     loop_options: dict        # RunOptions keywords
     normal: bool              # timing.normal: no real-time scheduling by default (maglab run --normal)
     limits: dict              # SafetyLimits fields
@@ -228,5 +231,8 @@ def load_run_file(path):
                    if "warmup_cycles" in run else None,
                    log_dir=path.parent / reader.check("run.log_dir", run["log_dir"], "str") if "log_dir" in run
                    else None, log_format=log_format, faults=faults, loop_options=options,
+                   twin_clock_ppm=check_real(run["twin_clock_ppm"], "run.twin_clock_ppm", reader.owner, RealTimeError,
+                                             minimum=-MAX_CLOCK_PPM, maximum=MAX_CLOCK_PPM)
+                   if "twin_clock_ppm" in run else None,
                    normal=reader.check("timing.normal", timing.get("normal", False), "bool"), limits=limits,
                    soft_start=soft_start, serial=serial)
