@@ -32,8 +32,8 @@ from maglab.rt.log import FORMATS
 from maglab.rt.serial_backend import MODES
 from maglab.rt.session import BACKENDS
 from maglab.rt.softstart import SoftStart
-from maglab.rt.twin import MAX_CLOCK_PPM
 from maglab.rt.supervisor import SafetyLimits
+from maglab.rt.twin import MAX_CLOCK_PPM
 from maglab.sim.designs import DESIGN_NAMES, design_controller
 from maglab.sim.scenario import load_scenario
 from maglab.sim.setup import MAX_SAMPLES

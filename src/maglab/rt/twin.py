@@ -18,8 +18,8 @@ import numpy as np
 from maglab.plant import MaglevPlant
 from maglab.rt import protocol
 from maglab.rt.errors import RealTimeError
-from maglab.rt.framing import FrameError
 from maglab.rt.faults import LinkFaults, SensorFaults, plant_factors
+from maglab.rt.framing import FrameError
 from maglab.sim import kernel as K
 from maglab.sim.sensors import curve_output, quantize
 from maglab.validate import check_real
@@ -176,7 +176,7 @@ class TwinEndpoint:
 
     def __init__(self, config):
         self.config = config
-        self.period_ns = int(round(config.sample_period_s * 1e9))
+        self.period_ns = round(config.sample_period_s * 1e9)
         self.plant = TwinPlant(config)
         self.sensor_faults = SensorFaults(config.faults, config.sensor_volts, config.adc[1], config.seed)
         self.link = LinkFaults(config.faults)
