@@ -342,7 +342,7 @@ class Loop:
                 if stopping:
                     sup.trip("signal", k, wake, f"stop requested ({self.stop_reason})")
                 reading = backend.read(wake)
-                if reading.seq != paced_seq and not sup.latched:   # once latched, timing no longer matters
+                if reading.seq != paced_seq and reading.seq >= 0 and not sup.latched:   # latched: pacing is moot
                     pace.observe(k, deadline, reading.stamp_ns)
                     paced_seq = reading.seq
                 r = reference[k] if k < n_ref else reference[n_ref - 1]
