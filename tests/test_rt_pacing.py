@@ -1,6 +1,7 @@
 """Pacing the host by the samples' clock: the phase-locked loop alone against a board whose clock is off by up to
 2 %, then whole runs on the fake clock (the twin's sample clock off by +-3,000 ppm) on the thesis' rig at 100 Hz
-and on the Humusoft CE 152 (tests/rigs, not bundled) at its 1 kHz, with the lock and without it."""
+and on the Humusoft CE 152 (tests/rigs, not bundled) at its 1 kHz, with the lock and without it; and the serial
+backend's map of a drifting MCU clock onto the host's (the MCU's echo of the host frames)."""
 
 import math
 
@@ -9,10 +10,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from maglab.rt import pacing
+from maglab.rt import mcu_protocol, pacing
 from maglab.rt.backends import HOST_PHASE
+from maglab.rt.framing import encode_frame
 from maglab.rt.log import COLUMN, read_log
 from maglab.rt.pacing import MAX_RATE, SETTLE_CYCLES, PhaseLock
+from maglab.rt.serial_backend import ECHO_WINDOW, McuInbox
 from maglab.rt.session import execute, plan_run
 from maglab.sim.scenario import load_scenario
 from tests.conftest import RIGS_DIR, run_cli
@@ -99,3 +102,39 @@ def test_a_clock_error_beyond_2_percent_is_refused(capsys, tmp_path, value):
                              "--log-dir", str(tmp_path / "out"))
     assert status == 2 and "'--twin-clock-ppm' parameter of maglab run" in err and value in err
     assert len(err.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+def _mcu_us(host_ns, rate, origin_us):
+    """The MCU's microsecond counter (wrapping at 2**32) at host time ``host_ns``, its clock running ``rate``."""
+    return (origin_us + int(host_ns * rate) // 1000) % 2**32
+
+
+@pytest.mark.parametrize("ppm", [2000.0, -2000.0])
+def test_the_mcus_echo_maps_its_drifting_clock_onto_the_hosts(ppm):
+    """An MCU whose clock runs ``ppm`` off (its counter near the 2**32 wrap) samples every 10 ms of its own time;
+    the host sends a frame each period and reads the line only at its deadlines. The stamps mapped by the echo
+    stay within a latency plus the echo window's lag of the true sample instants for 5 s (measured: -93 to -34 us
+    at -2,000 ppm, +234 to +294 us at +2,000), where a fixed offset would have slid by ppm x 5 s = 10 ms."""
+    rng = np.random.default_rng(1)
+    rate, origin_us, period_ns = 1.0 + ppm * 1e-6, 2**32 - 2_000_000, 10_000_000
+    inbox, errors = McuInbox(), []
+    sent, host_seq, host_rx_us = [], 0, 0
+    for j in range(500):
+        sample_ns = round(j * period_ns / rate)            # the MCU's sample j, on the host's clock
+        for seq, send_ns, arrive_ns in sent:                # host frames that reached the MCU before it
+            if arrive_ns <= sample_ns:
+                host_seq, host_rx_us = seq, _mcu_us(arrive_ns, rate, origin_us)
+        sent = [s for s in sent if s[2] > sample_ns]
+        payload = mcu_protocol.SAMPLE.pack(_mcu_us(sample_ns, rate, origin_us), 1.0, 0.5, 2.0,
+                                           mcu_protocol.STATUS_RUNNING if j else 0, 0, 0, host_seq, host_rx_us)
+        deadline_ns = sample_ns + period_ns // 4            # the host reads it at its deadline, not on arrival
+        inbox.accept(encode_frame(mcu_protocol.KIND_SAMPLE, j, payload), deadline_ns)
+        if j >= 20:
+            errors.append(inbox.reading.stamp_ns - sample_ns)
+        send_ns = deadline_ns + 50_000                       # the host's frame after its cycle's work
+        inbox.sent(j, send_ns)
+        sent.append((j, send_ns, send_ns + int(rng.uniform(20_000, 80_000))))   # 20-80 us on the line
+    errors = np.array(errors)
+    # the estimate trails the clock by up to the echo window (16 frames x ppm x T) and is early by a latency
+    bound_ns = 80_000 + ECHO_WINDOW * abs(ppm) * 1e-6 * period_ns + 1_000
+    assert inbox.echoes > 400 and np.max(np.abs(errors)) <= bound_ns
