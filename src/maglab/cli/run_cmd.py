@@ -33,8 +33,9 @@ def _render(result):
              f"period mean {_ms(t['period_mean_s'])} (the samples' clock {t['sample_clock_ppm']:+.4g} ppm from the "
              f"host's, deadlines paced to it); lateness p50 {_ms(t['jitter_p50_s'])}, p99 "
              f"{_ms(t['jitter_p99_s'])}, p99.9 {_ms(t['jitter_p999_s'])}, max {_ms(t['jitter_max_s'])}; execution "
-             f"p99 {_ms(t['execution_p99_s'])}; {t['overruns']} overruns, {t['missed_cycles']} missed cycles "
-             f"(after {t['warmup_cycles']} warm-up cycles)"]
+             f"p99 {_ms(t['execution_p99_s'])}; after {t['warmup_cycles']} warm-up cycles "
+             f"{t['overruns_after_warmup']} overruns and {t['missed_cycles_after_warmup']} missed cycles "
+             f"({t['overruns']} and {t['missed_cycles']} in the whole run)"]
     for fault in result["faults"]:
         lines.append(f"fault {fault['kind']} at cycle {fault['cycle']} ({fault['time_s']:.4g} s): safe state from "
                      f"cycle {fault['safe_state_cycle']}; {fault['detail']}")
