@@ -30,7 +30,7 @@ from maglab.errors import MaglabError
 
 SLACK_FEASIBLE = 1e-4        # a relaxed band within this fraction of the band counts as reached
 REGULARIZATION = 1e-6        # weight of the hold inputs' distance to the target equilibrium's input
-RK4_STEPS_PER_TIME_CONSTANT = 10
+RK4_STEPS_PER_TIME_CONSTANT = 4
 
 
 class BoundError(MaglabError):
