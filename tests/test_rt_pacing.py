@@ -34,7 +34,7 @@ def _board_run(ppm, start_error, cycles=2000, noise_ns=0, seed=0):
     origin = round(start_error * PERIOD_NS) + int(HOST_PHASE * PERIOD_NS)
     read, errors, last = [], [], None
     for k in range(cycles):
-        deadline = origin + k * PERIOD_NS + lock.offset_ns(k)
+        deadline = lock.deadline_ns(origin, k)
         j = math.floor(deadline / board_period)
         if j != last:
             jitter = round(rng.uniform(-noise_ns, noise_ns))

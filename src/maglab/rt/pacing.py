@@ -35,9 +35,9 @@ class PhaseLock:
         self._max_rate_ns = MAX_RATE * self.period_ns
         self._fit = [0.0] * 5  # sums over the observations after SETTLE_CYCLES: n, x, x^2, y, x y (x = cycle - SETTLE)
 
-    def offset_ns(self, cycle):
-        """The offset (ns, an int) to add to cycle ``cycle``'s grid deadline."""
-        return round(self._shift_ns + self._rate_ns * (cycle - self._cycle))
+    def deadline_ns(self, start_ns, cycle):
+        """Cycle ``cycle``'s deadline (ns, an int): the grid ``start_ns + cycle period_ns`` moved by the offset."""
+        return start_ns + cycle * self.period_ns + round(self._shift_ns + self._rate_ns * (cycle - self._cycle))
 
     def observe(self, cycle, deadline_ns, stamp_ns):
         """Cycle ``cycle`` (deadline ``deadline_ns``) read a new sample stamped ``stamp_ns``; returns the phase

@@ -325,7 +325,7 @@ class Loop:
                 others = set(saved[2]) - os.sched_getaffinity(0) if opts.cpu is not None else None
                 self.watchdog.start(clock, others or None)
             while k < n:
-                deadline = target = start + k * period_ns + pace.offset_ns(k)   # lateness: against the target
+                deadline = target = pace.deadline_ns(start, k)   # lateness is measured against the target
                 clock.sleep_until(target)
                 wake = clock.now_ns()
                 late_slots = (wake - deadline) // period_ns
@@ -336,7 +336,7 @@ class Loop:
                         missed_warm += late_slots
                     if k >= n:
                         break
-                    deadline = start + k * period_ns + pace.offset_ns(k)
+                    deadline = pace.deadline_ns(start, k)
                 self.cycle = k
                 stopping = self.stop_reason is not None   # this cycle writes the safe command, is logged, ends
                 if stopping:
@@ -399,7 +399,7 @@ class Loop:
                     last_flush = wake
                 if stopping:
                     break
-                next_deadline = start + (k + 1) * period_ns + pace.offset_ns(k + 1)
+                next_deadline = pace.deadline_ns(start, k + 1)
                 if done > next_deadline:    # overrun: skip to the next deadline still ahead, no burst
                     overruns += 1
                     if executed > opts.warmup_cycles:
